@@ -1,0 +1,196 @@
+"""The evaluator's Python API: genomes × trials → fitness and per-trial measures, and traces.
+
+``evaluate`` is pure (no I/O, no global state besides numba's thread count, which cannot change
+results): the same genomes and trials always give the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from ..language import DEFAULT_LANGUAGE, Genome, GenomeBatch, Op, decode, format_command
+from ..language.opcodes import OP_KEYWORD
+from . import kernel
+from .params import DEFAULT_PARAMS, SimParams
+from .world import Trials
+
+MEASURE_NAMES = kernel.MEASURE_NAMES
+END_REASONS = {kernel.END_OF_PROGRAM: "end", kernel.END_STOP: "stop", kernel.END_BUDGET: "budget"}
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Result of :func:`evaluate`: mean fitness per genome and every per-trial measure."""
+
+    fitness: np.ndarray  # (genomes,)
+    measures: np.ndarray  # (genomes, trials, len(MEASURE_NAMES))
+
+    def measure(self, name: str) -> np.ndarray:
+        """(genomes, trials) array of one measure, e.g. ``"final_distance"``."""
+        return self.measures[..., MEASURE_NAMES.index(name)]
+
+    @property
+    def executed_commands(self) -> int:
+        return int(self.measures[..., kernel.M_STEPS].sum())
+
+
+def as_batch(genomes: GenomeBatch | Genome | Sequence[Genome]) -> GenomeBatch:
+    if isinstance(genomes, GenomeBatch):
+        return genomes
+    if isinstance(genomes, Genome):
+        return GenomeBatch.from_genomes([genomes])
+    return GenomeBatch.from_genomes(list(genomes))
+
+
+@contextmanager
+def thread_count(threads: int | None):
+    """Run the compiled evaluator on ``threads`` threads (None: leave numba's setting)."""
+    if threads is None or numba.config.DISABLE_JIT:
+        yield
+        return
+    before = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(before)
+
+
+def _kernel_inputs(batch: GenomeBatch, trials: Trials, params: SimParams) -> tuple:
+    if trials.normals.shape[1] < params.step_budget:
+        raise ValueError("the trials' noise table is shorter than the step budget")
+    decoded = decode(batch, params.language)
+    pairs = trials.pairs
+    return (
+        decoded.ops,
+        decoded.argument,
+        decoded.threshold,
+        decoded.main_end,
+        decoded.handler_start,
+        decoded.handler_end,
+        np.ascontiguousarray(pairs.start_x, dtype=np.float64),
+        np.ascontiguousarray(pairs.start_y, dtype=np.float64),
+        np.ascontiguousarray(pairs.heading, dtype=np.int64),
+        np.ascontiguousarray(pairs.goal_x, dtype=np.float64),
+        np.ascontiguousarray(pairs.goal_y, dtype=np.float64),
+        np.ascontiguousarray(pairs.goal_direction, dtype=np.int64),
+        np.ascontiguousarray(trials.normals, dtype=np.float64),
+        params.kernel_vector(trials.noise),
+    )
+
+
+def evaluate(
+    genomes: GenomeBatch | Genome | Sequence[Genome],
+    trials: Trials,
+    params: SimParams = DEFAULT_PARAMS,
+    threads: int | None = None,
+) -> Evaluation:
+    """Run every genome on every trial. Parallel over genomes; results independent of threads."""
+    batch = as_batch(genomes)
+    inputs = _kernel_inputs(batch, trials, params)
+    measures = np.zeros((len(batch), len(trials), len(MEASURE_NAMES)))
+    with thread_count(threads):
+        fitness = kernel.evaluate_batch(*inputs, measures)
+    return Evaluation(fitness=fitness, measures=measures)
+
+
+@dataclass(frozen=True)
+class TrialTrace:
+    """One trial of a traced program: its pair, its measures and every executed command."""
+
+    trial: int
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    start_heading: int
+    goal_direction: int
+    start_distance: float
+    measures: dict[str, float]
+    events: list[dict[str, object]] = field(default_factory=list)
+
+    @property
+    def monitoring_points(self) -> list[dict[str, object]]:
+        """Events of ``MONITOR EVA 3``: where the robot read its range sensor, and the reading."""
+        return [e for e in self.events if e["op"] == "MONITOR" and e["eva"] == 3]
+
+
+def trace(
+    genome: Genome, trials: Trials, params: SimParams = DEFAULT_PARAMS
+) -> list[TrialTrace]:
+    """Run one program on every trial, recording each executed command (same semantics)."""
+    batch = GenomeBatch.from_genomes([genome])
+    inputs = _kernel_inputs(batch, trials, params)
+    count = len(trials)
+    measures = np.zeros((1, count, len(MEASURE_NAMES)))
+    traces = np.zeros((count, params.step_budget, len(kernel.TRACE_NAMES)))
+    event_counts = np.zeros(count, dtype=np.int64)
+    kernel.trace_genome(*inputs, measures, traces, event_counts)
+    canon = params.language.canonical_commands(genome.commands)
+    texts = [format_command(*c, params.language) for c in canon]
+    pairs = trials.pairs
+    out = []
+    for t in range(count):
+        events = [_event(row, canon, texts) for row in traces[t, : event_counts[t]]]
+        out.append(
+            TrialTrace(
+                trial=t,
+                start=(float(pairs.start_x[t]), float(pairs.start_y[t])),
+                goal=(float(pairs.goal_x[t]), float(pairs.goal_y[t])),
+                start_heading=int(pairs.heading[t]),
+                goal_direction=int(pairs.goal_direction[t]),
+                start_distance=float(pairs.start_distance[t]),
+                measures=_measure_dict(measures[0, t]),
+                events=events,
+            )
+        )
+    return out
+
+
+def _measure_dict(row: np.ndarray) -> dict[str, float]:
+    out: dict[str, float] = {name: float(row[i]) for i, name in enumerate(MEASURE_NAMES)}
+    for name in ("hits", "monitors", "readings", "steps", "moves"):
+        out[name] = int(out[name])
+    out["end_reason"] = END_REASONS[int(row[kernel.M_END_REASON])]
+    return out
+
+
+def _event(row: np.ndarray, canon: np.ndarray, texts: list[str]) -> dict[str, object]:
+    pc = int(row[kernel.T_PC])
+    op = Op(int(row[kernel.T_OP]))
+    segment = int(row[kernel.T_SEGMENT])
+    value = float(row[kernel.T_VALUE])
+    event: dict[str, object] = {
+        "step": int(row[kernel.T_STEP]),
+        "segment": "main" if segment == kernel.SEGMENT_MAIN else f"EVA {segment} handler",
+        "pc": pc,
+        "op": OP_KEYWORD[op],
+        "command": texts[pc],
+        "x": float(row[kernel.T_X]),
+        "y": float(row[kernel.T_Y]),
+        "heading": int(row[kernel.T_HEADING]),
+        "energy": float(row[kernel.T_ENERGY]),
+        "hits": int(row[kernel.T_HITS]),
+    }
+    if op in (Op.MONITOR, Op.IF_STOP, Op.LOOP_EVA, Op.ENABLE, Op.DISABLE):
+        event["eva"] = int(canon[pc, 1])
+    if not math.isnan(value):
+        event["value"] = int(value) if op in (Op.LOOP_TIMES, Op.LOOP_EVA) else value
+    return event
+
+
+__all__ = [
+    "DEFAULT_LANGUAGE",
+    "END_REASONS",
+    "MEASURE_NAMES",
+    "Evaluation",
+    "TrialTrace",
+    "as_batch",
+    "evaluate",
+    "thread_count",
+    "trace",
+]

@@ -1,0 +1,527 @@
+"""The compiled interpreter: the one implementation of the model's semantics.
+
+Everything here is plain numba-compatible Python over numpy arrays, so the same code runs
+compiled (the default) and interpreted under ``NUMBA_DISABLE_JIT=1`` (tests, coverage,
+debugging). Callers use :mod:`monitorgp.sim.evaluate`, which prepares the arrays.
+
+Execution model (docs/model.md has the full story):
+
+* a segment (main program or handler) is a half-open range of commands; a LOOP's body runs from
+  the next command to the end of its segment, so nested loops are nested suffixes;
+* each executed command costs one step of the budget; a LOOP header costs one step per entry,
+  repeating its body costs nothing;
+* after each command, a pending interrupt of an enabled EVA runs its handler (lowest EVA
+  first); handlers do not interrupt each other, changes during a handler are served after it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .world import HEADING_DX, HEADING_DY
+
+#: Tolerance of every geometric and threshold comparison: positions accumulate rounding error
+#: (40 MOVEs of 0.1 from 10.0 must read as 6.0, not 5.999…), which stays far below this.
+EPS = 1e-9
+
+# Indices into the kernel parameter vector (SimParams.kernel_vector).
+K_STEP = 0
+K_HALF = 1
+K_RANGE = 2
+K_GOAL_RADIUS = 3
+K_NOISE = 4
+K_COST_MOVE = 5
+K_COST_TURN = 6
+K_COST_SETCOURSE = 7
+K_COST_MONITOR = 8
+K_BASE = 9
+K_CLOSENESS = 10
+K_SCALE = 11
+K_HIT_PENALTY = 12
+K_BUDGET = 13
+K_LOOP_CAP = 14
+
+# Columns of the per-trial measures.
+MEASURE_NAMES = (
+    "fitness",
+    "final_distance",
+    "hits",
+    "monitors",  # MONITOR commands executed (any EVA)
+    "readings",  # MONITOR EVA 3 executed: range readings taken
+    "monitor_cost",  # energy spent on MONITOR
+    "energy",  # all energy spent
+    "steps",  # executed commands
+    "moves",  # executed MOVEs
+    "distance_travelled",
+    "pr_distance",  # distance moved inside a LOOP EVA 3 whose count came from a reading
+    "end_reason",  # END_OF_PROGRAM, END_STOP or END_BUDGET
+)
+(
+    M_FITNESS,
+    M_FINAL_DISTANCE,
+    M_HITS,
+    M_MONITORS,
+    M_READINGS,
+    M_MONITOR_COST,
+    M_ENERGY,
+    M_STEPS,
+    M_MOVES,
+    M_DISTANCE,
+    M_PR_DISTANCE,
+    M_END_REASON,
+) = range(len(MEASURE_NAMES))
+END_OF_PROGRAM, END_STOP, END_BUDGET = 0, 1, 2
+
+# Columns of a trace event (one per executed command).
+TRACE_NAMES = ("step", "segment", "pc", "op", "value", "x", "y", "heading", "energy", "hits")
+T_STEP, T_SEGMENT, T_PC, T_OP, T_VALUE, T_X, T_Y, T_HEADING, T_ENERGY, T_HITS = range(len(TRACE_NAMES))
+SEGMENT_MAIN = -1  # T_SEGMENT holds the EVA number of the running handler, or this
+
+# Opcodes (mirrors monitorgp.language.Op; plain ints so numba folds them into the code).
+NOP, MOVE, TURNLEFT, TURNRIGHT, SETCOURSEGOAL, MONITOR = 0, 1, 2, 3, 4, 5
+LOOP_TIMES, LOOP_EVA, IF_STOP, ENABLE, DISABLE = 6, 7, 8, 9, 10
+
+
+@njit(cache=True)
+def ray_entry(x, y, dx, dy, half):
+    """Distance along (dx, dy) from (x, y) at which the ray enters the obstacle, or inf.
+
+    A ray that only slides along a face or grazes a corner (never reaches the interior) does not
+    enter; one that starts touching a face and points into it enters at distance 0.
+    """
+    inner = half - EPS
+    t0 = -np.inf
+    t1 = np.inf
+    if dx == 0.0:
+        if x <= -inner or x >= inner:
+            return np.inf
+    else:
+        a = (-inner - x) / dx
+        b = (inner - x) / dx
+        t0 = max(t0, min(a, b))
+        t1 = min(t1, max(a, b))
+    if dy == 0.0:
+        if y <= -inner or y >= inner:
+            return np.inf
+    else:
+        a = (-inner - y) / dy
+        b = (inner - y) / dy
+        t0 = max(t0, min(a, b))
+        t1 = min(t1, max(a, b))
+    if t1 <= max(t0, 0.0):
+        return np.inf
+    entry = 0.0
+    if dx != 0.0:
+        entry = max(entry, min((-half - x) / dx, (half - x) / dx))
+    if dy != 0.0:
+        entry = max(entry, min((-half - y) / dy, (half - y) / dy))
+    return entry
+
+
+@njit(cache=True)
+def _record(trace, n, step, segment, pc, op, value, x, y, heading, energy, hits):
+    if n < trace.shape[0]:
+        row = trace[n]
+        row[T_STEP] = step
+        row[T_SEGMENT] = segment
+        row[T_PC] = pc
+        row[T_OP] = op
+        row[T_VALUE] = value
+        row[T_X] = x
+        row[T_Y] = y
+        row[T_HEADING] = heading
+        row[T_ENERGY] = energy
+        row[T_HITS] = hits
+    return n + 1
+
+
+@njit(cache=True)
+def run_trial(
+    ops,
+    argument,
+    threshold,
+    main_end,
+    handler_start,
+    handler_end,
+    start_x,
+    start_y,
+    heading,
+    goal_x,
+    goal_y,
+    goal_direction,
+    normals,
+    kp,
+    eva,
+    stack_pos,
+    stack_left,
+    stack_pr,
+    out,
+    trace,
+):
+    """Run one program on one trial; write the measures into ``out``; return the event count.
+
+    ``ops``/``argument``/``threshold`` are one genome's decoded rows; ``normals`` is the trial's
+    row of standard normals; ``eva``, ``stack_*`` are scratch arrays reused between trials;
+    ``trace`` receives one row per executed command (pass a 0-row array for no trace).
+    """
+    step_length = kp[K_STEP]
+    half = kp[K_HALF]
+    noise = kp[K_NOISE]
+    budget = int(kp[K_BUDGET])
+    loop_cap = int(kp[K_LOOP_CAP])
+    tracing = trace.shape[0] > 0
+    near = half + step_length + EPS  # beyond this Chebyshev distance no MOVE can touch
+
+    x = start_x
+    y = start_y
+    eva[0] = 0.0
+    eva[1] = 0.0
+    eva[2] = float(goal_direction)
+    eva[3] = 0.0  # nothing read yet
+    contact = False
+    readings = 0
+    monitors = 0
+    hits = 0
+    moves = 0
+    energy = 0.0
+    monitor_energy = 0.0
+    travelled = 0.0
+    pr_travelled = 0.0
+    steps = 0
+    events = 0
+    end_reason = END_OF_PROGRAM
+    enabled = 0  # bit n: interrupt of EVA n enabled
+    pending = 0  # bit n: EVA n changed while enabled, handler not yet run
+    ctx = 0  # 0: main program, 1: a handler
+    running_eva = SEGMENT_MAIN
+    sp0 = 0  # loop stack depth of the main program
+    sp1 = 0  # loop stack depth of the running handler
+    pr_active0 = 0  # loops on the main stack that are proportional reduction loops
+    pr_active1 = 0
+    saved_pc = 0
+    pc = 0
+    seg_end = main_end
+
+    while True:
+        if pc >= seg_end:
+            # End of the segment: repeat the innermost loop, or leave the segment.
+            sp = sp0 if ctx == 0 else sp1
+            if sp > 0:
+                top = sp - 1
+                left = stack_left[ctx, top] - 1
+                if left > 0:
+                    stack_left[ctx, top] = left
+                    pc = stack_pos[ctx, top] + 1
+                else:
+                    if stack_pr[ctx, top]:
+                        if ctx == 0:
+                            pr_active0 -= 1
+                        else:
+                            pr_active1 -= 1
+                    if ctx == 0:
+                        sp0 = top
+                    else:
+                        sp1 = top
+                continue
+            if ctx == 0:
+                break
+            # A handler returns to where the main program was interrupted.
+            ctx = 0
+            running_eva = SEGMENT_MAIN
+            pc = saved_pc
+            seg_end = main_end
+        else:
+            if steps >= budget:
+                end_reason = END_BUDGET
+                break
+            op = ops[pc]
+            a = argument[pc]
+            steps += 1
+            value = np.nan
+            here = pc
+            pc += 1
+            if op == MOVE:
+                dx = HEADING_DX[heading]
+                dy = HEADING_DY[heading]
+                moved = step_length
+                if max(abs(x), abs(y)) <= near:
+                    entry = ray_entry(x, y, dx, dy, half)
+                    if entry < step_length:
+                        moved = entry
+                x += dx * moved
+                y += dy * moved
+                energy += kp[K_COST_MOVE]
+                moves += 1
+                travelled += moved
+                if (pr_active0 if ctx == 0 else pr_active1) > 0:
+                    pr_travelled += moved
+                now_contact = max(abs(x), abs(y)) <= half + EPS
+                if now_contact and not contact:
+                    hits += 1
+                if now_contact != contact:
+                    contact = now_contact
+                    eva[1] = 1.0 if contact else 0.0
+                    pending |= 2 & enabled
+                reached = 0.0
+                if contact:
+                    gap = math.sqrt((x - goal_x) ** 2 + (y - goal_y) ** 2)
+                    if gap <= kp[K_GOAL_RADIUS] + EPS:
+                        reached = 1.0
+                if reached != eva[0]:
+                    eva[0] = reached
+                    pending |= 1 & enabled
+            elif op == TURNLEFT:
+                heading = (heading + 1) % 8
+                energy += kp[K_COST_TURN]
+            elif op == TURNRIGHT:
+                heading = (heading + 7) % 8
+                energy += kp[K_COST_TURN]
+            elif op == SETCOURSEGOAL:
+                heading = goal_direction
+                energy += kp[K_COST_SETCOURSE]
+            elif op == MONITOR:
+                energy += kp[K_COST_MONITOR]
+                monitor_energy += kp[K_COST_MONITOR]
+                monitors += 1
+                if a == 3:
+                    true_distance = ray_entry(x, y, HEADING_DX[heading], HEADING_DY[heading], half)
+                    if true_distance > kp[K_RANGE]:
+                        reading = kp[K_RANGE]
+                    else:
+                        reading = true_distance + math.sqrt(noise * true_distance) * normals[readings]
+                        if reading < 0.0:
+                            reading = 0.0
+                    readings += 1
+                    value = reading
+                    if reading != eva[3]:
+                        eva[3] = reading
+                        pending |= 8 & enabled
+                else:
+                    value = eva[a]
+            elif op == LOOP_TIMES or op == LOOP_EVA:
+                if op == LOOP_TIMES:
+                    count = a
+                else:
+                    count = int(math.floor(max(0.0, eva[a]) + EPS))
+                    if count > loop_cap:
+                        count = loop_cap
+                value = float(count)
+                if count == 0 or pc >= seg_end:
+                    # Nothing to repeat: go straight to the end of the segment.
+                    pc = seg_end
+                else:
+                    is_pr = op == LOOP_EVA and a == 3 and readings > 0
+                    sp = sp0 if ctx == 0 else sp1
+                    stack_pos[ctx, sp] = here
+                    stack_left[ctx, sp] = count
+                    stack_pr[ctx, sp] = is_pr
+                    if ctx == 0:
+                        sp0 = sp + 1
+                        if is_pr:
+                            pr_active0 += 1
+                    else:
+                        sp1 = sp + 1
+                        if is_pr:
+                            pr_active1 += 1
+            elif op == IF_STOP:
+                value = eva[a]
+                if eva[a] <= threshold[here] + EPS:
+                    end_reason = END_STOP
+            elif op == ENABLE:
+                enabled |= 1 << a
+            elif op == DISABLE:
+                enabled &= ~(1 << a)
+                pending &= ~(1 << a)
+            if tracing:
+                events = _record(
+                    trace, events, steps, running_eva, here, op, value, x, y, heading, energy, hits
+                )
+            if end_reason == END_STOP:
+                break
+        # After a command (or a handler's return): serve the lowest pending enabled interrupt.
+        if ctx == 0:
+            ready = pending & enabled
+            if ready != 0:
+                served = 0
+                while (ready >> served) & 1 == 0:
+                    served += 1
+                pending &= ~(1 << served)
+                ctx = 1
+                running_eva = served
+                saved_pc = pc
+                pc = handler_start[served]
+                seg_end = handler_end[served]
+                sp1 = 0
+                pr_active1 = 0
+
+    final_distance = math.sqrt((x - goal_x) ** 2 + (y - goal_y) ** 2)
+    out[M_FINAL_DISTANCE] = final_distance
+    out[M_HITS] = hits
+    out[M_MONITORS] = monitors
+    out[M_READINGS] = readings
+    out[M_MONITOR_COST] = monitor_energy
+    out[M_ENERGY] = energy
+    out[M_STEPS] = steps
+    out[M_MOVES] = moves
+    out[M_DISTANCE] = travelled
+    out[M_PR_DISTANCE] = pr_travelled
+    out[M_END_REASON] = end_reason
+    out[M_FITNESS] = (
+        kp[K_BASE]
+        + kp[K_CLOSENESS] * math.exp(-final_distance / kp[K_SCALE])
+        - energy
+        - kp[K_HIT_PENALTY] * hits
+    )
+    return events
+
+
+@njit(cache=True)
+def _run_genome(
+    g,
+    ops,
+    argument,
+    threshold,
+    main_end,
+    handler_start,
+    handler_end,
+    start_x,
+    start_y,
+    heading,
+    goal_x,
+    goal_y,
+    goal_direction,
+    normals,
+    kp,
+    measures,
+    traces,
+    event_counts,
+):
+    """All trials of genome ``g``; returns its mean fitness."""
+    width = ops.shape[1] + 1
+    eva = np.zeros(4)
+    stack_pos = np.zeros((2, width), dtype=np.int64)
+    stack_left = np.zeros((2, width), dtype=np.int64)
+    stack_pr = np.zeros((2, width), dtype=np.bool_)
+    total = 0.0
+    for t in range(start_x.shape[0]):
+        event_counts[t] = run_trial(
+            ops[g],
+            argument[g],
+            threshold[g],
+            main_end[g],
+            handler_start[g],
+            handler_end[g],
+            start_x[t],
+            start_y[t],
+            heading[t],
+            goal_x[t],
+            goal_y[t],
+            goal_direction[t],
+            normals[t],
+            kp,
+            eva,
+            stack_pos,
+            stack_left,
+            stack_pr,
+            measures[g, t],
+            traces[t],
+        )
+        total += measures[g, t, M_FITNESS]
+    return total / start_x.shape[0]
+
+
+@njit(cache=True, parallel=True)
+def evaluate_batch(
+    ops,
+    argument,
+    threshold,
+    main_end,
+    handler_start,
+    handler_end,
+    start_x,
+    start_y,
+    heading,
+    goal_x,
+    goal_y,
+    goal_direction,
+    normals,
+    kp,
+    measures,
+):
+    """Mean fitness of every genome over every trial, in parallel over genomes.
+
+    Each genome's trials run on one thread in a fixed order and touch only that genome's rows,
+    so results do not depend on the number of threads.
+    """
+    n = ops.shape[0]
+    fitness = np.empty(n)
+    no_trace = np.zeros((start_x.shape[0], 0, len(TRACE_NAMES)))
+    for g in prange(n):
+        counts = np.zeros(start_x.shape[0], dtype=np.int64)
+        fitness[g] = _run_genome(
+            g,
+            ops,
+            argument,
+            threshold,
+            main_end,
+            handler_start,
+            handler_end,
+            start_x,
+            start_y,
+            heading,
+            goal_x,
+            goal_y,
+            goal_direction,
+            normals,
+            kp,
+            measures,
+            no_trace,
+            counts,
+        )
+    return fitness
+
+
+@njit(cache=True)
+def trace_genome(
+    ops,
+    argument,
+    threshold,
+    main_end,
+    handler_start,
+    handler_end,
+    start_x,
+    start_y,
+    heading,
+    goal_x,
+    goal_y,
+    goal_direction,
+    normals,
+    kp,
+    measures,
+    traces,
+    event_counts,
+):
+    """Like :func:`evaluate_batch` for genome 0 only, recording every executed command."""
+    return _run_genome(
+        0,
+        ops,
+        argument,
+        threshold,
+        main_end,
+        handler_start,
+        handler_end,
+        start_x,
+        start_y,
+        heading,
+        goal_x,
+        goal_y,
+        goal_direction,
+        normals,
+        kp,
+        measures,
+        traces,
+        event_counts,
+    )

@@ -1,0 +1,150 @@
+"""The world: an obstacle, seeded (start, goal) pairs, and the counter-based noise stream.
+
+Geometry. The obstacle is a square centred on the origin. Face f ∈ {0, 1, 2, 3} is the face whose
+outward normal points at 90°·f (counter-clockwise from +x). The goal is the middle of a face; the
+start lies on that face's normal through the goal at distance d, so a robot facing the goal sees
+the obstacle straight ahead at distance d. Headings are the 8 compass directions, in units of 45°
+counter-clockwise from +x.
+
+Randomness. Every draw is a pure function of explicit integers: pair i of a stream is drawn from
+``SeedSequence([seed, PAIRS, stream, i])`` and its sensor noise from
+``SeedSequence([seed, NOISE, noise_stream, i])``. The k-th reading of trial i therefore uses the
+k-th standard normal of its own stream, whatever order trials or genomes are evaluated in, and
+asking for more pairs only appends pairs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import DEFAULT_PARAMS, SimParams
+
+# Domains keep the pair and noise draws of one seed independent of each other.
+_PAIRS_DOMAIN = 1
+_NOISE_DOMAIN = 2
+
+#: Stream numbers: training pairs of a run, and test pairs of a condition.
+TRAIN_STREAM = 0
+TEST_STREAM = 1
+
+_SQRT_HALF = np.sqrt(0.5)
+#: Unit vectors of the 8 headings (index = heading).
+HEADING_DX = np.array([1.0, _SQRT_HALF, 0.0, -_SQRT_HALF, -1.0, -_SQRT_HALF, 0.0, _SQRT_HALF])
+HEADING_DY = np.array([0.0, _SQRT_HALF, 1.0, _SQRT_HALF, 0.0, -_SQRT_HALF, -1.0, -_SQRT_HALF])
+
+
+@dataclass(frozen=True)
+class Pairs:
+    """(start, goal) pairs with the robot's initial heading and the goal's direction (EVA 2)."""
+
+    start_x: np.ndarray
+    start_y: np.ndarray
+    goal_x: np.ndarray
+    goal_y: np.ndarray
+    heading: np.ndarray  # initial heading, 0..7
+    goal_direction: np.ndarray  # direction from start to goal, 0..7
+    start_distance: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.start_x)
+
+
+@dataclass(frozen=True)
+class Trials:
+    """Pairs plus the sensor noise level w and each trial's row of standard normals."""
+
+    pairs: Pairs
+    noise: float  # w: a reading's variance is w times the true distance
+    normals: np.ndarray  # (trials, step_budget): the k-th reading of trial i uses normals[i, k]
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+
+def _check_distance_range(distance: tuple[float, float]) -> tuple[float, float]:
+    lo, hi = (float(v) for v in distance)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise ValueError(f"distance range must be finite, got {lo}-{hi}")
+    if lo <= 0:
+        raise ValueError(f"distance must be positive, got {lo:g}")
+    if lo > hi:
+        raise ValueError(f"distance range {lo:g}-{hi:g} has lo > hi")
+    return lo, hi
+
+
+def generate_pairs(
+    seed: int,
+    count: int,
+    distance: tuple[float, float],
+    params: SimParams = DEFAULT_PARAMS,
+    stream: int = TRAIN_STREAM,
+) -> Pairs:
+    """``count`` pairs: distance uniform in [lo, hi], a uniform face and initial heading."""
+    if count < 1:
+        raise ValueError(f"number of pairs must be positive, got {count}")
+    lo, hi = _check_distance_range(distance)
+    rows = np.empty((count, 3))
+    for i in range(count):
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _PAIRS_DOMAIN, stream, i]))
+        rows[i] = (rng.uniform(lo, hi), rng.integers(0, 4), rng.integers(0, 8))
+    return place_pairs(rows[:, 0], rows[:, 1].astype(np.int64), rows[:, 2].astype(np.int64), params)
+
+
+def noise_table(seed: int, count: int, budget: int, noise_stream: int = TRAIN_STREAM) -> np.ndarray:
+    """(count, budget) standard normals; row i is trial i's stream of reading errors."""
+    table = np.empty((count, budget))
+    for i in range(count):
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _NOISE_DOMAIN, noise_stream, i]))
+        table[i] = rng.standard_normal(budget)
+    return table
+
+
+def make_trials(
+    seed: int,
+    count: int,
+    distance: tuple[float, float],
+    noise: float,
+    params: SimParams = DEFAULT_PARAMS,
+    stream: int = TRAIN_STREAM,
+    noise_stream: int | None = None,
+) -> Trials:
+    """Pairs of ``stream`` with noise w; the noise stream defaults to the pair stream."""
+    if not (np.isfinite(noise) and noise >= 0):
+        raise ValueError(f"noise w must be a non-negative number, got {noise}")
+    pairs = generate_pairs(seed, count, distance, params, stream)
+    normals = noise_table(seed, count, params.step_budget, stream if noise_stream is None else noise_stream)
+    return Trials(pairs=pairs, noise=float(noise), normals=normals)
+
+
+def place_pairs(
+    distances, faces=0, headings=None, params: SimParams = DEFAULT_PARAMS
+) -> Pairs:
+    """Pairs at chosen distances and faces (for tests and hand analysis); heading None: facing the goal."""
+    d = np.atleast_1d(np.asarray(distances, dtype=np.float64))
+    face = np.broadcast_to(np.asarray(faces, dtype=np.int64), d.shape) % 4
+    half = params.obstacle_size / 2.0
+    normal_x, normal_y = HEADING_DX[2 * face], HEADING_DY[2 * face]
+    goal_direction = (2 * face + 4) % 8
+    heading = goal_direction if headings is None else np.broadcast_to(np.asarray(headings, dtype=np.int64), d.shape) % 8
+    return Pairs(
+        start_x=normal_x * (half + d),
+        start_y=normal_y * (half + d),
+        goal_x=normal_x * half,
+        goal_y=normal_y * half,
+        heading=np.array(heading, dtype=np.int64),
+        goal_direction=goal_direction,
+        start_distance=d,
+    )
+
+
+def fixed_trials(
+    pairs: Pairs, noise: float = 0.0, normals=None, params: SimParams = DEFAULT_PARAMS
+) -> Trials:
+    """Trials of given pairs; ``normals`` (rows of reading errors) default to zeros."""
+    table = np.zeros((len(pairs), params.step_budget))
+    if normals is not None:
+        given = np.atleast_2d(np.asarray(normals, dtype=np.float64))
+        table[:, : given.shape[1]] = given
+    return Trials(pairs=pairs, noise=float(noise), normals=table)
