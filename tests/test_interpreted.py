@@ -1,0 +1,46 @@
+"""The compiled kernel and the same code run by the Python interpreter agree exactly."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+from monitorgp import strategies
+from monitorgp.language import GenomeBatch, random_batch
+from monitorgp.sim import evaluate, make_trials, trace
+
+SCRIPT = """
+import sys, numpy as np
+from monitorgp import strategies
+from monitorgp.language import GenomeBatch, random_batch
+from monitorgp.sim import evaluate, make_trials, trace
+import numba
+assert numba.config.DISABLE_JIT
+batch = random_batch(np.random.default_rng(5), 60, 30)
+trials = make_trials(4, 5, (1, 12), 1.0)
+np.save(sys.argv[1], evaluate(batch, trials).measures)
+named = GenomeBatch.from_genomes([strategies.load(n) for n in strategies.names()])
+np.save(sys.argv[2], evaluate(named, trials).measures)
+events = trace(strategies.load("pr"), trials)[0].events
+np.save(sys.argv[3], np.array([[e["x"], e["y"], e.get("value", np.nan)] for e in events]))
+"""
+
+
+def test_interpreted_and_compiled_kernels_agree(tmp_path):
+    paths = [str(tmp_path / f"{name}.npy") for name in ("random", "named", "trace")]
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    subprocess.run([sys.executable, "-c", SCRIPT, *paths], env=env, check=True, timeout=600)
+    batch = random_batch(np.random.default_rng(5), 60, 30)
+    trials = make_trials(4, 5, (1, 12), 1.0)
+    compiled = evaluate(batch, trials).measures
+    interpreted = np.load(paths[0])
+    assert compiled.shape == interpreted.shape
+    assert np.allclose(compiled, interpreted, rtol=1e-12, atol=1e-12)
+    named = GenomeBatch.from_genomes([strategies.load(n) for n in strategies.names()])
+    assert np.allclose(evaluate(named, trials).measures, np.load(paths[1]), rtol=1e-12, atol=1e-12)
+    events = trace(strategies.load("pr"), trials)[0].events
+    ours = np.array([[e["x"], e["y"], e.get("value", np.nan)] for e in events])
+    assert np.allclose(ours, np.load(paths[2]), rtol=1e-12, atol=1e-12, equal_nan=True)

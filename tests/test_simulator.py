@@ -1,0 +1,445 @@
+"""Semantics of every command, loops, interrupts, hits, geometry, the sensor and the fitness."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import ops, program, run
+from monitorgp.language import parse_program, random_batch
+from monitorgp.sim import (
+    DEFAULT_PARAMS,
+    SimParams,
+    evaluate,
+    fixed_trials,
+    make_trials,
+    place_pairs,
+)
+
+FACES = [0, 1, 2, 3]
+
+
+# ----------------------------------------------------------------------------- actions
+
+
+@pytest.mark.parametrize("face", FACES)
+def test_move_goes_one_step_along_the_heading(face):
+    (t,) = run("SETCOURSEGOAL; MOVE", distances=5.0, faces=face, headings=0)
+    assert t.measures["final_distance"] == pytest.approx(4.9, abs=1e-12)
+    assert t.measures["energy"] == pytest.approx(1.0)
+    assert t.measures["steps"] == 2
+    assert t.measures["moves"] == 1
+
+
+@pytest.mark.parametrize("face", FACES)
+@pytest.mark.parametrize("start_heading", range(8))
+def test_setcoursegoal_faces_the_goal_from_any_heading(face, start_heading):
+    (t,) = run("SETCOURSEGOAL", faces=face, headings=start_heading)
+    assert t.events[0]["heading"] == t.goal_direction == (2 * face + 4) % 8
+
+
+def test_turns_rotate_by_45_degrees_and_cost_energy():
+    (t,) = run("TURNLEFT; TURNLEFT; TURNRIGHT", headings=7)
+    assert [e["heading"] for e in t.events] == [0, 1, 0]
+    assert t.measures["energy"] == pytest.approx(1.5)
+
+
+def test_a_diagonal_move_has_the_step_length():
+    (t,) = run("TURNLEFT; MOVE", distances=5.0, faces=0, headings=0)
+    start = np.array(t.start)
+    end = np.array([t.events[-1]["x"], t.events[-1]["y"]])
+    assert np.linalg.norm(end - start) == pytest.approx(0.1, abs=1e-12)
+    assert t.events[-1]["heading"] == 1
+
+
+@pytest.mark.parametrize("face", FACES)
+def test_rounding_forty_moves_of_a_tenth_from_ten_read_as_six(face):
+    # 40 MOVEs then a noise-free reading: floor(6.0) must be 6, and IF EVA 3 <= 6.0 must fire.
+    text = program("SETCOURSEGOAL; " + "MOVE; " * 40 + "MONITOR EVA 3; LOOP EVA 3 TIMES; MOVE")
+    (t,) = run(text, distances=10.0, faces=face)
+    assert t.monitoring_points[0]["value"] == pytest.approx(6.0, abs=1e-12)
+    assert t.measures["moves"] == 46
+    (t,) = run(program("SETCOURSEGOAL; " + "MOVE; " * 40 + "MONITOR EVA 3; IF EVA 3 <= 6.0 THEN STOP; MOVE"),
+               distances=10.0, faces=face)
+    assert t.measures["end_reason"] == "stop"
+
+
+def test_moving_the_whole_distance_in_steps_touches_without_overshoot():
+    # 60 MOVEs from 6.0: the last one ends exactly at the face: one hit, distance 0.
+    (t,) = run("SETCOURSEGOAL; LOOP 10 TIMES; LOOP 6 TIMES; MOVE", distances=6.0)
+    assert t.measures["hits"] == 1
+    assert t.measures["final_distance"] == pytest.approx(0.0, abs=1e-9)
+
+
+# ----------------------------------------------------------------------------- sensor
+
+
+@pytest.mark.parametrize("face", FACES)
+def test_noise_free_reading_is_the_true_distance(face):
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3", distances=3.7, faces=face)
+    assert t.monitoring_points[0]["value"] == pytest.approx(3.7, abs=1e-12)
+    assert t.measures["monitor_cost"] == 10
+    assert t.measures["readings"] == 1
+
+
+def test_reading_with_nothing_ahead_is_the_sensor_range_even_with_noise():
+    (t,) = run("SETCOURSEGOAL; TURNLEFT; TURNLEFT; MONITOR EVA 3", noise=5.0, normals=[[3.0]])
+    assert t.monitoring_points[0]["value"] == DEFAULT_PARAMS.sensor_range
+
+
+def test_diagonal_ray_sees_the_obstacle_only_close_to_the_face():
+    near, far = run("SETCOURSEGOAL; TURNLEFT; MONITOR EVA 3", distances=[0.3, 0.7])
+    assert near.monitoring_points[0]["value"] == pytest.approx(0.3 * math.sqrt(2), abs=1e-12)
+    assert far.monitoring_points[0]["value"] == DEFAULT_PARAMS.sensor_range
+
+
+def test_kth_reading_uses_the_kth_normal_of_its_trial():
+    normals = np.array([[0.5, -1.0, 2.0], [1.5, 0.0, -0.3]])
+    w, d = 0.2, np.array([4.0, 6.0])
+    traced = run("SETCOURSEGOAL; MONITOR EVA 3; MONITOR EVA 3; MONITOR EVA 3",
+                 distances=d, noise=w, normals=normals)
+    for i, t in enumerate(traced):
+        values = [p["value"] for p in t.monitoring_points]
+        assert values == pytest.approx(list(d[i] + np.sqrt(w * d[i]) * normals[i]), abs=1e-12)
+
+
+def test_reading_is_clamped_at_zero():
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3", distances=1.0, noise=1.0, normals=[[-5.0]])
+    assert t.monitoring_points[0]["value"] == 0.0
+
+
+def test_monitor_of_other_evas_costs_energy_but_reads_nothing():
+    (t,) = run("MONITOR EVA 0; MONITOR EVA 1; MONITOR EVA 2; LOOP EVA 3 TIMES; MOVE")
+    assert t.measures["monitor_cost"] == 30
+    assert t.measures["readings"] == 0
+    assert t.measures["moves"] == 0  # EVA 3 was never read: LOOP EVA 3 repeats 0 times
+
+
+@pytest.mark.parametrize(("w", "t_true"), [(0.2, 5.0), (1.0, 8.0), (3.0, 12.0)])
+def test_sensor_mean_and_variance_match_w_times_distance(w, t_true):
+    params = DEFAULT_PARAMS
+    trials = make_trials(11, 60, (t_true, t_true), w, params)
+    traced = run_many("SETCOURSEGOAL; LOOP 10 TIMES; LOOP 10 TIMES; MONITOR EVA 3", trials)
+    readings = np.array([p["value"] for t in traced for p in t.monitoring_points])
+    assert len(readings) == 6000
+    n = len(readings)
+    sd = math.sqrt(w * t_true)
+    assert abs(readings.mean() - t_true) < 4 * sd / math.sqrt(n)
+    # The sample variance of n normals has sd ≈ var·sqrt(2/n); clamping at 0 is negligible here.
+    assert abs(readings.var(ddof=1) - w * t_true) < 4 * w * t_true * math.sqrt(2 / n)
+
+
+def run_many(source, trials):
+    from monitorgp.sim import trace
+
+    return trace(parse_program(program(source)), trials)
+
+
+# ----------------------------------------------------------------------------- loops
+
+
+def test_loop_k_times_repeats_its_body():
+    (t,) = run("LOOP 3 TIMES; MOVE")
+    assert t.measures["moves"] == 3
+    assert t.measures["steps"] == 4  # the header once, the body three times
+
+
+def test_nested_loops_are_nested_suffixes():
+    (t,) = run("LOOP 3 TIMES; LOOP 4 TIMES; MOVE")
+    assert t.measures["moves"] == 12
+    assert t.measures["steps"] == 1 + 3 * (1 + 4)
+
+
+def test_a_loop_body_runs_to_the_end_of_its_segment_only():
+    text = "MAIN:\n LOOP 2 TIMES\n TURNLEFT\nEVA 3 HANDLER:\n MOVE\n MOVE\n"
+    (t,) = run(text)
+    assert ops(t) == ["LOOP 2 TIMES", "TURNLEFT", "TURNLEFT"]
+
+
+def test_loop_eva_uses_floor_of_the_reading():
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3; LOOP EVA 3 TIMES; MOVE", distances=3.99)
+    assert t.measures["moves"] == 3
+
+
+def test_loop_eva_before_any_reading_skips_its_body():
+    (t,) = run("LOOP EVA 3 TIMES; MOVE; MOVE")
+    assert t.measures["moves"] == 0
+    assert t.measures["steps"] == 1
+
+
+def test_loop_eva_is_capped():
+    params = SimParams(sensor_range=400.0, step_budget=1000)
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3; LOOP EVA 3 TIMES; MOVE", distances=250.0, params=params)
+    assert t.monitoring_points[0]["value"] == pytest.approx(250.0)
+    assert t.measures["moves"] == params.loop_eva_cap
+
+
+def test_squared_reduction_nests_two_reading_loops():
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3; LOOP EVA 3 TIMES; LOOP EVA 3 TIMES; MOVE", distances=3.5)
+    assert t.measures["moves"] == 9
+
+
+def test_loop_eva_of_the_goal_direction_and_of_contact():
+    (t,) = run("LOOP EVA 2 TIMES; NOP", faces=0)  # goal direction 4 (towards -x)
+    assert t.measures["steps"] == 1 + 4
+    (t,) = run("LOOP EVA 1 TIMES; NOP")
+    assert t.measures["steps"] == 1
+
+
+def test_outer_loop_repeats_after_a_zero_count_inner_loop():
+    # Each outer iteration: one header of the never-iterating LOOP EVA 3 (no reading yet).
+    (t,) = run("LOOP 5 TIMES; TURNLEFT; LOOP EVA 3 TIMES; MOVE")
+    assert t.measures["moves"] == 0
+    assert t.measures["steps"] == 1 + 5 * 2
+
+
+def test_proportional_reduction_distance_counts_only_reading_loops():
+    (t,) = run("SETCOURSEGOAL; MOVE; MONITOR EVA 3; LOOP EVA 3 TIMES; LOOP 2 TIMES; MOVE", distances=5.0)
+    assert t.measures["moves"] == 1 + 2 * 4
+    assert t.measures["distance_travelled"] == pytest.approx(0.9)
+    assert t.measures["pr_distance"] == pytest.approx(0.8)
+
+
+# ----------------------------------------------------------------------------- stopping
+
+
+def test_if_stop_is_inclusive_and_robust():
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3; IF EVA 3 <= 1.0 THEN STOP; MOVE", distances=1.0)
+    assert t.measures["end_reason"] == "stop"
+    assert t.measures["moves"] == 0
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3; IF EVA 3 <= 0.9 THEN STOP; MOVE", distances=1.0)
+    assert t.measures["end_reason"] == "end"
+    assert t.measures["moves"] == 1
+
+
+def test_if_on_unread_eva3_stops_at_once():
+    (t,) = run("IF EVA 3 <= 0.0 THEN STOP; MOVE")
+    assert t.measures["end_reason"] == "stop"
+    assert t.measures["steps"] == 1
+
+
+def test_the_step_budget_ends_a_trial():
+    (t,) = run("LOOP 10 TIMES; LOOP 10 TIMES; LOOP 10 TIMES; TURNLEFT")
+    assert t.measures["steps"] == DEFAULT_PARAMS.step_budget
+    assert t.measures["end_reason"] == "budget"
+    params = SimParams(step_budget=7)
+    (t,) = run("LOOP 10 TIMES; TURNLEFT", params=params)
+    assert t.measures["steps"] == 7
+
+
+def test_main_program_runs_once():
+    (t,) = run("SETCOURSEGOAL; MOVE; MOVE")
+    assert t.measures["end_reason"] == "end"
+    assert t.measures["moves"] == 2
+
+
+def test_empty_main_program_does_nothing():
+    text = "MAIN:\nEVA 3 HANDLER:\n MOVE\n"
+    (t,) = run(text, distances=2.0)
+    assert t.measures["steps"] == 0
+    assert t.measures["fitness"] == pytest.approx(1000 + 500 * math.exp(-2.0))
+
+
+# ----------------------------------------------------------------------------- contact and hits
+
+
+def test_move_into_the_obstacle_stops_at_contact_and_counts_one_hit():
+    (t,) = run("SETCOURSEGOAL; MOVE; MOVE; MOVE; MOVE", distances=0.25)
+    distances = [np.hypot(e["x"] - t.goal[0], e["y"] - t.goal[1]) for e in t.events[1:]]
+    assert distances == pytest.approx([0.15, 0.05, 0.0, 0.0], abs=1e-12)
+    assert t.measures["hits"] == 1  # pressing on while touching is no new hit
+    assert t.measures["energy"] == pytest.approx(2.5)  # ...but still costs energy
+    assert t.measures["fitness"] == pytest.approx(1000 + 500 - 2.5 - 1000)
+
+
+def test_each_new_contact_is_a_hit():
+    text = "SETCOURSEGOAL; MOVE; TURNLEFT; TURNLEFT; TURNLEFT; TURNLEFT; MOVE; TURNLEFT; TURNLEFT; TURNLEFT; TURNLEFT; MOVE"
+    (t,) = run(text, distances=0.05)
+    assert t.measures["hits"] == 2
+
+
+def test_sliding_along_a_face_keeps_contact_without_new_hits():
+    (t,) = run("SETCOURSEGOAL; MOVE; TURNLEFT; TURNLEFT; MOVE; MOVE", distances=0.05)
+    assert t.measures["hits"] == 1
+    assert t.measures["distance_travelled"] == pytest.approx(0.25)
+
+
+def test_passing_beside_the_obstacle_is_no_hit():
+    (t,) = run(program("SETCOURSEGOAL; TURNLEFT; TURNLEFT; " + "MOVE; " * 6 +
+                       "TURNRIGHT; TURNRIGHT; LOOP 10 TIMES; LOOP 5 TIMES; MOVE"), distances=2.0)
+    assert t.measures["hits"] == 0
+    assert t.measures["distance_travelled"] == pytest.approx(5.6)
+
+
+def test_grazing_a_corner_diagonally_is_no_hit():
+    # From (1.0, 0.0) heading 225° the path passes exactly through the corner (0.5, -0.5).
+    trials = fixed_trials(place_pairs([0.5], [0], [5]))
+    from monitorgp.sim import trace
+
+    (t,) = trace(parse_program(program("LOOP 10 TIMES; MOVE")), trials)
+    assert t.measures["hits"] == 0
+    assert t.measures["distance_travelled"] == pytest.approx(1.0)
+
+
+def test_reached_flag_only_on_contact_near_the_goal():
+    text = "ENABLE EVA 0; SETCOURSEGOAL; MOVE; TURNLEFT; TURNLEFT; MOVE\nEVA 0 HANDLER:\n MONITOR EVA 0\n"
+    (t,) = run(text.replace("; ", "\n"), distances=0.05)
+    values = [e["value"] for e in t.events if e["command"] == "MONITOR EVA 0"]
+    assert values == [1.0, 0.0]  # reached on contact at the goal, lost after sliding 0.1 away
+
+
+# ----------------------------------------------------------------------------- interrupts
+
+HANDLER3 = "MAIN:\n{main}\nEVA 3 HANDLER:\n{handler}\n"
+
+
+def with_handler(main, handler, eva=3):
+    return f"MAIN:\n{program(main)}EVA {eva} HANDLER:\n{program(handler)}"
+
+
+def test_handlers_are_disabled_at_the_start():
+    (t,) = run(with_handler("SETCOURSEGOAL; MONITOR EVA 3", "MOVE"))
+    assert t.measures["moves"] == 0
+
+
+def test_enabled_handler_runs_after_the_command_and_returns():
+    (t,) = run(with_handler("ENABLE EVA 3; SETCOURSEGOAL; MONITOR EVA 3; TURNLEFT", "MOVE; MOVE"))
+    assert ops(t) == ["ENABLE EVA 3", "SETCOURSEGOAL", "MONITOR EVA 3", "MOVE", "MOVE", "TURNLEFT"]
+    assert [e["segment"] for e in t.events] == ["main"] * 3 + ["EVA 3 handler"] * 2 + ["main"]
+
+
+def test_disable_turns_a_handler_off():
+    (t,) = run(with_handler("ENABLE EVA 3; DISABLE EVA 3; MONITOR EVA 3", "MOVE"))
+    assert t.measures["moves"] == 0
+
+
+def test_a_change_while_disabled_is_not_remembered():
+    (t,) = run(with_handler("SETCOURSEGOAL; MONITOR EVA 3; ENABLE EVA 3; NOP", "MOVE"))
+    assert t.measures["moves"] == 0
+
+
+def test_an_unchanged_value_raises_no_interrupt():
+    # w = 0 and the robot does not move: the second reading equals the first.
+    (t,) = run(with_handler("SETCOURSEGOAL; MONITOR EVA 3; ENABLE EVA 3; MONITOR EVA 3", "MOVE"))
+    assert t.measures["moves"] == 0
+
+
+def test_changes_during_a_handler_are_served_after_it_without_reentry():
+    # Run 1 of the handler reads 50 (nothing ahead after a turn): a change, remembered, served
+    # after run 1 returns; run 2 reads 50 again: no change, so no run 3.
+    (t,) = run(with_handler("ENABLE EVA 3; SETCOURSEGOAL; MONITOR EVA 3", "TURNLEFT; MONITOR EVA 3; NOP"))
+    assert ops(t) == ["ENABLE EVA 3", "SETCOURSEGOAL", "MONITOR EVA 3",
+                      "TURNLEFT", "MONITOR EVA 3", "NOP", "TURNLEFT", "MONITOR EVA 3", "NOP"]
+
+
+def test_simultaneous_changes_are_served_in_eva_order():
+    text = ("MAIN:\n ENABLE EVA 1\n ENABLE EVA 0\n SETCOURSEGOAL\n MOVE\n"
+            "EVA 1 HANDLER:\n TURNRIGHT\nEVA 0 HANDLER:\n TURNLEFT\n")
+    (t,) = run(text, distances=0.05)  # the MOVE touches the goal: EVA 0 and EVA 1 both change
+    assert ops(t)[-2:] == ["TURNLEFT", "TURNRIGHT"]
+    assert [e["segment"] for e in t.events][-2:] == ["EVA 0 handler", "EVA 1 handler"]
+
+
+def test_stop_in_a_handler_ends_the_trial():
+    (t,) = run(with_handler("ENABLE EVA 3; SETCOURSEGOAL; LOOP 5 TIMES; MONITOR EVA 3; MOVE",
+                            "IF EVA 3 <= 4.8 THEN STOP"), distances=5.0)
+    assert t.measures["end_reason"] == "stop"
+    assert t.measures["moves"] == 2  # readings 5.0, 4.9 (go on), 4.8 (stop)
+
+
+def test_handler_loops_use_their_own_stack():
+    (t,) = run(with_handler("ENABLE EVA 3; SETCOURSEGOAL; LOOP 2 TIMES; MONITOR EVA 3; TURNLEFT",
+                            "LOOP 2 TIMES; MOVE"), distances=5.0)
+    # Main's loop runs twice; the first reading (5.0) changes EVA 3, the second (50, after the
+    # turn) too: the handler runs twice, two MOVEs each, and main's loop is not disturbed.
+    assert t.measures["moves"] == 4
+    assert ops(t).count("TURNLEFT") == 2
+
+
+def test_interrupt_after_the_last_main_command_runs_before_the_end():
+    (t,) = run(with_handler("ENABLE EVA 3; MONITOR EVA 3", "TURNLEFT"))
+    assert ops(t)[-1] == "TURNLEFT"
+
+
+# ----------------------------------------------------------------------------- fitness
+
+
+def test_fitness_formula():
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3; LOOP EVA 3 TIMES; LOOP 5 TIMES; MOVE", distances=4.3)
+    m = t.measures
+    assert m["final_distance"] == pytest.approx(4.3 - 2.0)
+    expected = 1000 + 500 * math.exp(-m["final_distance"]) - m["energy"] - 1000 * m["hits"]
+    assert m["fitness"] == pytest.approx(expected)
+    assert m["energy"] == pytest.approx(0.5 + 10 + 20 * 0.5)
+
+
+def test_fitness_parameters_are_configurable():
+    params = SimParams(closeness_scale=3.0, monitor_cost=2.0, base_reward=0.0)
+    (t,) = run("SETCOURSEGOAL; MONITOR EVA 3", distances=3.0, params=params)
+    assert t.measures["fitness"] == pytest.approx(500 * math.exp(-1.0) - 2.5)
+
+
+def test_mean_fitness_is_the_mean_over_trials():
+    trials = make_trials(3, 15, (2, 10), 0.2)
+    genome = parse_program(program("SETCOURSEGOAL; MONITOR EVA 3; LOOP EVA 3 TIMES; LOOP 6 TIMES; MOVE"))
+    result = evaluate(genome, trials)
+    assert result.fitness[0] == pytest.approx(result.measure("fitness")[0].mean())
+
+
+# ----------------------------------------------------------------------------- determinism
+
+
+def test_same_seed_same_trials_and_streams_are_prefix_stable():
+    a = make_trials(5, 15, (2, 10), 0.2)
+    b = make_trials(5, 30, (2, 10), 0.2)
+    assert np.array_equal(a.pairs.start_x, b.pairs.start_x[:15])
+    assert np.array_equal(a.normals, b.normals[:15])
+    c = make_trials(6, 15, (2, 10), 0.2)
+    assert not np.array_equal(a.normals, c.normals)
+
+
+def test_train_and_test_streams_differ():
+    from monitorgp.sim import TEST_STREAM
+
+    a = make_trials(5, 15, (2, 10), 0.2)
+    b = make_trials(5, 15, (2, 10), 0.2, stream=TEST_STREAM)
+    assert not np.array_equal(a.pairs.start_distance, b.pairs.start_distance)
+    assert not np.array_equal(a.normals, b.normals)
+
+
+def test_results_do_not_depend_on_batching_order_or_threads():
+    batch = random_batch(np.random.default_rng(2), 120, 30)
+    trials = make_trials(9, 15, (2, 10), 1.0)
+    whole = evaluate(batch, trials, threads=2)
+    single = evaluate(batch, trials, threads=1)
+    assert np.array_equal(whole.measures, single.measures)
+    order = np.random.default_rng(0).permutation(len(batch))
+    shuffled = evaluate(
+        type(batch)(batch.commands[order], batch.pointers[order], batch.lengths[order]), trials
+    )
+    assert np.array_equal(shuffled.measures, whole.measures[order])
+    one = evaluate(batch.genome(17), trials)
+    assert np.array_equal(one.measures[0], whole.measures[17])
+
+
+def test_genomes_of_different_lengths_in_one_batch():
+    from monitorgp import strategies
+
+    genomes = [strategies.load(name) for name in strategies.names()]
+    trials = make_trials(1, 10, (2, 10), 0.2)
+    together = evaluate(genomes, trials)
+    for i, g in enumerate(genomes):
+        assert np.array_equal(evaluate(g, trials).measures[0], together.measures[i])
+
+
+def test_invalid_conditions_are_refused():
+    with pytest.raises(ValueError, match="lo > hi"):
+        make_trials(0, 5, (10, 2), 0.2)
+    with pytest.raises(ValueError, match="positive"):
+        make_trials(0, 0, (2, 10), 0.2)
+    with pytest.raises(ValueError, match="noise"):
+        make_trials(0, 5, (2, 10), -0.1)
+    with pytest.raises(ValueError, match="positive"):
+        SimParams(step_length=0)
