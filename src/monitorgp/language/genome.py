@@ -182,13 +182,21 @@ class DecodedBatch:
 
 
 @njit(cache=True)
+def _wrap(value, modulus):
+    """value modulo modulus; GA genomes are kept in range, so skip the division when it is."""
+    if 0 <= value < modulus:
+        return value
+    return value % modulus
+
+
+@njit(cache=True)
 def _decode_kernel(commands, pointers, lengths, moduli, threshold_unit, out_ops, out_argument,
                    out_threshold, out_main_end, out_handler_start, out_handler_end):
     for i in range(commands.shape[0]):
         for j in range(commands.shape[1]):
-            op = commands[i, j, 0] % OPCODE_COUNT if j < lengths[i] else 0
-            a = commands[i, j, 1] % moduli[op, 0]
-            b = commands[i, j, 2] % moduli[op, 1]
+            op = _wrap(commands[i, j, 0], OPCODE_COUNT) if j < lengths[i] else 0
+            a = _wrap(commands[i, j, 1], moduli[op, 0])
+            b = _wrap(commands[i, j, 2], moduli[op, 1])
             out_ops[i, j] = op
             out_argument[i, j] = a + 1 if op == _LOOP_TIMES else a
             out_threshold[i, j] = b * threshold_unit

@@ -94,7 +94,7 @@ def evaluate(
     """Run every genome on every trial. Parallel over genomes; results independent of threads."""
     batch = as_batch(genomes)
     inputs = _kernel_inputs(batch, trials, params)
-    measures = np.zeros((len(batch), len(trials), len(MEASURE_NAMES)))
+    measures = np.empty((len(batch), len(trials), len(MEASURE_NAMES)))  # the kernel fills all
     with thread_count(threads):
         fitness = kernel.evaluate_batch(*inputs, measures)
     return Evaluation(fitness=fitness, measures=measures)
