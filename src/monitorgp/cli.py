@@ -150,15 +150,14 @@ def _print_simulation(text, traced, fitness, noise, lo_hi, seed, with_trace, plo
     console = Console(highlight=False)
     console.print(text, markup=False, end="")
     table = Table(title=f"w = {noise:g}, distance {lo_hi[0]:g}-{lo_hi[1]:g}, seed {seed}")
-    for column in ("trial", "start", "final", "hits", "readings", "monitor cost", "energy",
-                   "steps", "end", "fitness"):
-        table.add_column(column, justify="right")
+    for column in ("trial", "start", "final", "hits", "reads", "energy", "steps", "end", "fitness"):
+        table.add_column(column, justify="right", no_wrap=True)
     for t in traced:
         m = t.measures
         table.add_row(
             str(t.trial), f"{t.start_distance:.2f}", f"{m['final_distance']:.2f}", str(m["hits"]),
-            str(m["readings"]), f"{m['monitor_cost']:.0f}", f"{m['energy']:.1f}", str(m["steps"]),
-            m["end_reason"], f"{m['fitness']:.1f}",
+            str(m["readings"]), f"{m['energy']:.1f}", str(m["steps"]), m["end_reason"],
+            f"{m['fitness']:.1f}",
         )
     console.print(table)
     if with_trace:
@@ -170,6 +169,7 @@ def _print_simulation(text, traced, fitness, noise, lo_hi, seed, with_trace, plo
                     f"  {e['step']:4d} {e['segment']:<13} {e['command']:<26} "
                     f"({e['x']:.2f}, {e['y']:.2f}) h{e['heading']}{reading}",
                     markup=False,
+                    soft_wrap=True,
                 )
     final = np.mean([t.measures["final_distance"] for t in traced])
     hits = sum(t.measures["hits"] for t in traced)
@@ -178,6 +178,7 @@ def _print_simulation(text, traced, fitness, noise, lo_hi, seed, with_trace, plo
         f"mean fitness {fitness:.2f} over {len(traced)} trials; mean final distance {final:.3f}; "
         f"{hits} hits; {readings:.2f} readings per trial",
         markup=False,
+        soft_wrap=True,
     )
     if plot is not None:
         console.print(f"plot written to {plot}", markup=False)
