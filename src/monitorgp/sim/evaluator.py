@@ -63,17 +63,13 @@ def thread_count(threads: int | None):
 
 
 def _kernel_inputs(batch: GenomeBatch, trials: Trials, params: SimParams) -> tuple:
+    """(program, world, kernel parameters): the argument tuples of the compiled kernel."""
     if trials.normals.shape[1] < params.step_budget:
         raise ValueError("the trials' noise table is shorter than the step budget")
-    decoded = decode(batch, params.language)
+    d = decode(batch, params.language)
     pairs = trials.pairs
-    return (
-        decoded.ops,
-        decoded.argument,
-        decoded.threshold,
-        decoded.main_end,
-        decoded.handler_start,
-        decoded.handler_end,
+    program = (d.ops, d.argument, d.threshold, d.main_end, d.handler_start, d.handler_end)
+    world = (
         np.ascontiguousarray(pairs.start_x, dtype=np.float64),
         np.ascontiguousarray(pairs.start_y, dtype=np.float64),
         np.ascontiguousarray(pairs.heading, dtype=np.int64),
@@ -81,8 +77,8 @@ def _kernel_inputs(batch: GenomeBatch, trials: Trials, params: SimParams) -> tup
         np.ascontiguousarray(pairs.goal_y, dtype=np.float64),
         np.ascontiguousarray(pairs.goal_direction, dtype=np.int64),
         np.ascontiguousarray(trials.normals, dtype=np.float64),
-        params.kernel_vector(trials.noise),
     )
+    return program, world, params.kernel_vector(trials.noise)
 
 
 def evaluate(

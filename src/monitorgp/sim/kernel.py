@@ -379,27 +379,14 @@ def run_trial(
 
 
 @njit(cache=True)
-def _run_genome(
-    g,
-    ops,
-    argument,
-    threshold,
-    main_end,
-    handler_start,
-    handler_end,
-    start_x,
-    start_y,
-    heading,
-    goal_x,
-    goal_y,
-    goal_direction,
-    normals,
-    kp,
-    measures,
-    traces,
-    event_counts,
-):
-    """All trials of genome ``g``; returns its mean fitness."""
+def _run_genome(g, program, world, kp, measures, traces, event_counts):
+    """All trials of genome ``g``; returns its mean fitness.
+
+    ``program`` = (ops, argument, threshold, main_end, handler_start, handler_end), the decoded
+    batch; ``world`` = (start_x, start_y, heading, goal_x, goal_y, goal_direction, normals).
+    """
+    ops, argument, threshold, main_end, handler_start, handler_end = program
+    start_x, start_y, heading, goal_x, goal_y, goal_direction, normals = world
     width = ops.shape[1] + 1
     eva = np.zeros(4)
     stack_pos = np.zeros((2, width), dtype=np.int64)
@@ -408,120 +395,32 @@ def _run_genome(
     total = 0.0
     for t in range(start_x.shape[0]):
         event_counts[t] = run_trial(
-            ops[g],
-            argument[g],
-            threshold[g],
-            main_end[g],
-            handler_start[g],
-            handler_end[g],
-            start_x[t],
-            start_y[t],
-            heading[t],
-            goal_x[t],
-            goal_y[t],
-            goal_direction[t],
-            normals[t],
-            kp,
-            eva,
-            stack_pos,
-            stack_left,
-            stack_pr,
-            measures[g, t],
-            traces[t],
+            ops[g], argument[g], threshold[g], main_end[g], handler_start[g], handler_end[g],
+            start_x[t], start_y[t], heading[t], goal_x[t], goal_y[t], goal_direction[t],
+            normals[t], kp, eva, stack_pos, stack_left, stack_pr, measures[g, t], traces[t],
         )
         total += measures[g, t, M_FITNESS]
     return total / start_x.shape[0]
 
 
 @njit(cache=True, parallel=True)
-def evaluate_batch(
-    ops,
-    argument,
-    threshold,
-    main_end,
-    handler_start,
-    handler_end,
-    start_x,
-    start_y,
-    heading,
-    goal_x,
-    goal_y,
-    goal_direction,
-    normals,
-    kp,
-    measures,
-):
+def evaluate_batch(program, world, kp, measures):
     """Mean fitness of every genome over every trial, in parallel over genomes.
 
     Each genome's trials run on one thread in a fixed order and touch only that genome's rows,
     so results do not depend on the number of threads.
     """
-    n = ops.shape[0]
+    n = program[0].shape[0]
+    trials = world[0].shape[0]
     fitness = np.empty(n)
-    no_trace = np.zeros((start_x.shape[0], 0, len(TRACE_NAMES)))
+    no_trace = np.zeros((trials, 0, len(TRACE_NAMES)))
     for g in prange(n):
-        counts = np.zeros(start_x.shape[0], dtype=np.int64)
-        fitness[g] = _run_genome(
-            g,
-            ops,
-            argument,
-            threshold,
-            main_end,
-            handler_start,
-            handler_end,
-            start_x,
-            start_y,
-            heading,
-            goal_x,
-            goal_y,
-            goal_direction,
-            normals,
-            kp,
-            measures,
-            no_trace,
-            counts,
-        )
+        counts = np.zeros(trials, dtype=np.int64)
+        fitness[g] = _run_genome(g, program, world, kp, measures, no_trace, counts)
     return fitness
 
 
 @njit(cache=True)
-def trace_genome(
-    ops,
-    argument,
-    threshold,
-    main_end,
-    handler_start,
-    handler_end,
-    start_x,
-    start_y,
-    heading,
-    goal_x,
-    goal_y,
-    goal_direction,
-    normals,
-    kp,
-    measures,
-    traces,
-    event_counts,
-):
+def trace_genome(program, world, kp, measures, traces, event_counts):
     """Like :func:`evaluate_batch` for genome 0 only, recording every executed command."""
-    return _run_genome(
-        0,
-        ops,
-        argument,
-        threshold,
-        main_end,
-        handler_start,
-        handler_end,
-        start_x,
-        start_y,
-        heading,
-        goal_x,
-        goal_y,
-        goal_direction,
-        normals,
-        kp,
-        measures,
-        traces,
-        event_counts,
-    )
+    return _run_genome(0, program, world, kp, measures, traces, event_counts)
