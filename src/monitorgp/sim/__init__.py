@@ -13,6 +13,7 @@ from .params import DEFAULT_PARAMS, SimParams
 from .world import (
     TEST_STREAM,
     TRAIN_STREAM,
+    Condition,
     Pairs,
     Trials,
     fixed_trials,
@@ -28,6 +29,7 @@ __all__ = [
     "MEASURE_NAMES",
     "TEST_STREAM",
     "TRAIN_STREAM",
+    "Condition",
     "Evaluation",
     "Pairs",
     "SimParams",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,17 +40,6 @@ class SimParams:
             raise ValueError(f"step_budget must be at least 1, got {self.step_budget!r}")
         if self.loop_eva_cap < 0:
             raise ValueError(f"loop_eva_cap must be non-negative, got {self.loop_eva_cap!r}")
-
-    def as_dict(self) -> dict[str, object]:
-        out: dict[str, object] = {}
-        for f in fields(self):
-            value = getattr(self, f.name)
-            out[f.name] = (
-                {g.name: getattr(value, g.name) for g in fields(value)}
-                if isinstance(value, Language)
-                else value
-            )
-        return out
 
     def kernel_vector(self, noise: float) -> np.ndarray:
         """The float vector the compiled kernel reads (indices in :mod:`monitorgp.sim.kernel`)."""

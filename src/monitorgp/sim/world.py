@@ -148,3 +148,34 @@ def fixed_trials(
         given = np.atleast_2d(np.asarray(normals, dtype=np.float64))
         table[:, : given.shape[1]] = given
     return Trials(pairs=pairs, noise=float(noise), normals=table)
+
+
+@dataclass(frozen=True)
+class Condition:
+    """An experimental condition: sensor noise w and the range of start distances."""
+
+    noise: float
+    distance: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.noise) and self.noise >= 0):
+            raise ValueError(f"noise w must be a non-negative number, got {self.noise}")
+        object.__setattr__(self, "noise", float(self.noise))
+        object.__setattr__(self, "distance", _check_distance_range(self.distance))
+
+    def trials(
+        self,
+        seed: int,
+        count: int,
+        params: SimParams = DEFAULT_PARAMS,
+        stream: int = TRAIN_STREAM,
+        noise_stream: int | None = None,
+    ) -> Trials:
+        return make_trials(seed, count, self.distance, self.noise, params, stream, noise_stream)
+
+    def label(self) -> str:
+        lo, hi = self.distance
+        return f"w={self.noise:g}, d={lo:g}-{hi:g}"
+
+    def as_dict(self) -> dict[str, object]:
+        return {"noise": self.noise, "distance": list(self.distance)}

@@ -1,0 +1,19 @@
+"""The genetic algorithm: parameter set, variation operators, generation loop and its state."""
+
+from .loop import Problem, RunResult, evolve, initial_state, next_generation, stop_reason
+from .params import PAPER, GAParams
+from .state import LOG_FIELDS, GAState, LogRow
+
+__all__ = [
+    "LOG_FIELDS",
+    "PAPER",
+    "GAParams",
+    "GAState",
+    "LogRow",
+    "Problem",
+    "RunResult",
+    "evolve",
+    "initial_state",
+    "next_generation",
+    "stop_reason",
+]

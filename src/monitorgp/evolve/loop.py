@@ -1,0 +1,220 @@
+"""The generation loop.
+
+    state = initial_state(...)            # random population, evaluated
+    while not finished(state):
+        state = next_generation(state)    # elites + selected, varied, evaluated offspring
+
+Everything random flows from the run seed: the initial population from
+``SeedSequence([seed, GA, 0])``, generation g's selection and variation from
+``SeedSequence([seed, GA, g])``, the training pairs from the run seed's training stream. So a
+state saved after any generation continues exactly as the uninterrupted run would, and the
+evaluator (pure, thread-count independent) is the only place parallelism enters.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..language import Genome, GenomeBatch
+from ..sim import DEFAULT_PARAMS, TRAIN_STREAM, Condition, SimParams, Trials, evaluate
+from .operators import crossover, initial_population, mutate, tournament
+from .params import PAPER, GAParams
+from .state import GAState, LogRow
+
+_GA_DOMAIN = 3
+#: Training noise of generation g in "resample" mode comes from noise stream RESAMPLE_BASE + g.
+RESAMPLE_BASE = 1_000_000
+
+Evaluator = Callable[[GenomeBatch, Trials], np.ndarray]
+
+
+def generation_rng(seed: int, generation: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([int(seed), _GA_DOMAIN, generation]))
+
+
+@dataclass
+class Problem:
+    """What a run optimises: the condition, its training pairs, and how to evaluate."""
+
+    condition: Condition
+    seed: int
+    params: GAParams = PAPER
+    sim: SimParams = DEFAULT_PARAMS
+    threads: int | None = None
+    _fixed: Trials | None = field(default=None, repr=False)
+
+    def training_trials(self, generation: int) -> Trials:
+        if self.params.training_noise == "resample":
+            return self.condition.trials(self.seed, self.params.training_pairs, self.sim,
+                                         TRAIN_STREAM, noise_stream=RESAMPLE_BASE + generation)
+        if self._fixed is None:
+            self._fixed = self.condition.trials(self.seed, self.params.training_pairs, self.sim)
+        return self._fixed
+
+    def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> np.ndarray:
+        batch = GenomeBatch.uniform(commands, pointers)
+        return evaluate(batch, self.training_trials(generation), self.sim, self.threads).fitness
+
+
+def _row(state: GAState, params: GAParams, evaluated: int, seconds: float, stagnation_before: int) -> LogRow:
+    mutation_rate, crossover_rate = params.rates(stagnation_before)
+    return LogRow(
+        generation=state.generation,
+        best=float(state.fitness.max()),
+        mean=float(state.fitness.mean()),
+        median=float(np.median(state.fitness)),
+        best_so_far=state.best_fitness,
+        mutation_rate=mutation_rate,
+        crossover_rate=crossover_rate,
+        evaluations=evaluated,
+        total_evaluations=state.evaluations,
+        stagnation=state.stagnation,
+        seconds=seconds,
+    )
+
+
+def initial_state(problem: Problem) -> tuple[GAState, LogRow]:
+    started = time.perf_counter()
+    p = problem.params
+    rng = generation_rng(problem.seed, 0)
+    commands, pointers = initial_population(rng, p.population, p.genome_length,
+                                            problem.sim.language, p.initial_nop_share)
+    fitness = problem.fitness(commands, pointers, 0)
+    best = int(np.argmax(fitness))
+    state = GAState(
+        generation=0, commands=commands, pointers=pointers, fitness=fitness,
+        best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
+        best_fitness=float(fitness[best]), best_generation=0, stagnation=0,
+        evaluations=len(fitness),
+    )
+    return state, _row(state, p, len(fitness), time.perf_counter() - started, 0)
+
+
+def _keys(commands: np.ndarray, pointers: np.ndarray) -> list[bytes]:
+    return [c.tobytes() + q.tobytes() for c, q in zip(commands, pointers, strict=True)]
+
+
+def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
+    """Breed, evaluate and account one generation."""
+    started = time.perf_counter()
+    p = problem.params
+    g = state.generation + 1
+    rng = generation_rng(problem.seed, g)
+    mutation_rate, crossover_rate = p.rates(state.stagnation)
+
+    order = np.argsort(-state.fitness, kind="stable")
+    elites = order[: p.elite_count]
+    parents = tournament(rng, state.fitness, p.population - len(elites), p.tournament_size)
+    commands = state.commands[parents].copy()
+    pointers = state.pointers[parents].copy()
+    changed = crossover(rng, commands, crossover_rate)
+    weights = (p.replace_weight, p.operand_weight, p.pointer_weight, p.opcode_weight)
+    changed |= mutate(rng, commands, pointers, mutation_rate, weights, problem.sim.language,
+                      p.initial_nop_share)
+
+    all_commands = np.concatenate([state.commands[elites], commands])
+    all_pointers = np.concatenate([state.pointers[elites], pointers])
+    if p.training_noise == "fixed":
+        # Same training noise every generation: a genome's fitness never changes, so elites and
+        # unvaried copies keep their parent's value, and so does a varied genome that is
+        # identical to one of the last generation.
+        fitness = np.concatenate([state.fitness[elites], state.fitness[parents]])
+        todo = np.concatenate([np.zeros(len(elites), dtype=bool), changed])
+        if todo.any():
+            known = dict(zip(_keys(state.commands, state.pointers), state.fitness, strict=True))
+            for i in np.flatnonzero(todo):
+                value = known.get(all_commands[i].tobytes() + all_pointers[i].tobytes())
+                if value is not None:
+                    fitness[i] = value
+                    todo[i] = False
+        if todo.any():
+            fitness[todo] = problem.fitness(all_commands[todo], all_pointers[todo], g)
+        evaluated = int(todo.sum())
+    else:
+        fitness = problem.fitness(all_commands, all_pointers, g)
+        evaluated = len(fitness)
+
+    best = int(np.argmax(fitness))
+    improved = fitness[best] > state.best_fitness
+    new = GAState(
+        generation=g, commands=all_commands, pointers=all_pointers, fitness=fitness,
+        best_commands=all_commands[best].copy() if improved else state.best_commands,
+        best_pointers=all_pointers[best].copy() if improved else state.best_pointers,
+        best_fitness=float(fitness[best]) if improved else state.best_fitness,
+        best_generation=g if improved else state.best_generation,
+        stagnation=0 if improved else state.stagnation + 1,
+        evaluations=state.evaluations + evaluated,
+    )
+    return new, _row(new, p, evaluated, time.perf_counter() - started, state.stagnation)
+
+
+def stop_reason(params: GAParams, state: GAState) -> str | None:
+    """Why the run ends after ``state``, or None if it goes on."""
+    if state.stagnation >= params.stagnation_limit:
+        return "stagnation"
+    if state.generation >= params.max_generations:
+        return "max_generations"
+    return None
+
+
+@dataclass(frozen=True)
+class RunResult:
+    state: GAState
+    logbook: list[LogRow]  # rows produced by this call (after the checkpoint, if resumed)
+    stop_reason: str | None  # None: paused after max_new_generations, not finished
+
+    @property
+    def finished(self) -> bool:
+        return self.stop_reason is not None
+
+    @property
+    def best_genome(self) -> Genome:
+        return self.state.best_genome
+
+    @property
+    def best_fitness(self) -> float:
+        return self.state.best_fitness
+
+    @property
+    def generations(self) -> int:
+        return self.state.generation
+
+
+def evolve(
+    condition: Condition,
+    seed: int,
+    params: GAParams = PAPER,
+    sim: SimParams = DEFAULT_PARAMS,
+    checkpoint: GAState | None = None,
+    on_generation: Callable[[GAState, LogRow], None] | None = None,
+    threads: int | None = None,
+    max_new_generations: int | None = None,
+) -> RunResult:
+    """Run the GA from scratch, or from ``checkpoint``, until a stopping rule fires.
+
+    With ``max_new_generations`` it pauses after that many generations past the checkpoint
+    (the initial population counts as one); the result's state continues the run later.
+    Deterministic given its inputs: the same (condition, seed, params, sim) give the same
+    states and logbook (wall times aside) whether run straight through or in pieces.
+    """
+    problem = Problem(condition, seed, params, sim, threads)
+    logbook: list[LogRow] = []
+    if checkpoint is None:
+        state, row = initial_state(problem)
+        logbook.append(row)
+        if on_generation is not None:
+            on_generation(state, row)
+    else:
+        state = checkpoint
+    while (reason := stop_reason(params, state)) is None:
+        if max_new_generations is not None and len(logbook) >= max_new_generations:
+            break
+        state, row = next_generation(problem, state)
+        logbook.append(row)
+        if on_generation is not None:
+            on_generation(state, row)
+    return RunResult(state=state, logbook=logbook, stop_reason=reason)

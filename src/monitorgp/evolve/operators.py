@@ -1,0 +1,122 @@
+"""Variation and selection: random commands, tournament selection, crossover and mutation.
+
+All operators draw from the ``numpy.random.Generator`` they are given, in a fixed order, and
+keep every field canonical (in range), so genomes stay legal and lengths never change.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..language import DEFAULT_LANGUAGE, OPCODE_COUNT, Language, Op
+
+MUTATION_KINDS = ("replace", "operand", "pointer", "opcode")
+REPLACE, OPERAND, POINTER, OPCODE = range(len(MUTATION_KINDS))
+
+
+def random_commands(
+    rng: np.random.Generator,
+    shape: tuple[int, ...],
+    language: Language = DEFAULT_LANGUAGE,
+    nop_share: float = 1 / OPCODE_COUNT,
+) -> np.ndarray:
+    """Random canonical commands: NOP with probability ``nop_share``, other opcodes uniform."""
+    is_nop = rng.random(shape) < nop_share
+    op = np.where(is_nop, int(Op.NOP), 1 + rng.integers(0, OPCODE_COUNT - 1, size=shape))
+    moduli = language.modulus_table()[op]
+    out = np.empty((*shape, 3), dtype=np.int64)
+    out[..., 0] = op
+    out[..., 1] = rng.integers(0, moduli[..., 0])
+    out[..., 2] = rng.integers(0, moduli[..., 1])
+    return out
+
+
+def initial_population(
+    rng: np.random.Generator, size: int, length: int, language: Language, nop_share: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(commands, pointers) of ``size`` random genomes; pointers uniform in 0..length."""
+    commands = random_commands(rng, (size, length), language, nop_share)
+    pointers = rng.integers(0, length + 1, size=(size, 3), dtype=np.int64)
+    return commands, pointers
+
+
+def tournament(rng: np.random.Generator, fitness: np.ndarray, count: int, size: int) -> np.ndarray:
+    """Indices of ``count`` winners of tournaments of ``size`` drawn with replacement.
+
+    A tie goes to the contestant drawn first.
+    """
+    contestants = rng.integers(0, len(fitness), size=(count, size))
+    winner = np.argmax(fitness[contestants], axis=1)
+    return contestants[np.arange(count), winner]
+
+
+def crossover(rng: np.random.Generator, commands: np.ndarray, rate: float) -> np.ndarray:
+    """Segment crossover in place; returns which individuals changed.
+
+    Each individual takes part with probability ``rate``: a partner is drawn among the others,
+    a segment length 1..L, and a start in each parent independently; the segments are swapped.
+    """
+    n, length, _ = commands.shape
+    changed = np.zeros(n, dtype=bool)
+    if n < 2:
+        return changed
+    for i in np.flatnonzero(rng.random(n) < rate):
+        j = int(rng.integers(0, n - 1))
+        j += j >= i
+        size = int(rng.integers(1, length + 1))
+        a = int(rng.integers(0, length - size + 1))
+        b = int(rng.integers(0, length - size + 1))
+        segment = commands[i, a : a + size].copy()
+        commands[i, a : a + size] = commands[j, b : b + size]
+        commands[j, b : b + size] = segment
+        changed[i] = changed[j] = True
+    return changed
+
+
+def mutate(
+    rng: np.random.Generator,
+    commands: np.ndarray,
+    pointers: np.ndarray,
+    rate: float,
+    weights: tuple[float, float, float, float],
+    language: Language = DEFAULT_LANGUAGE,
+    nop_share: float = 1 / OPCODE_COUNT,
+) -> np.ndarray:
+    """Point mutations in place; returns which individuals changed.
+
+    Each command mutates with probability ``rate``, by one of (weights, in MUTATION_KINDS order):
+    replace it with a random command; raise or lower one of its operands by one (wrapping in
+    its range; a command without operands is replaced instead); move one handler pointer by one
+    (wrapping in 0..L); raise or lower its opcode by one, keeping its operands where they fit.
+    """
+    n, length, _ = commands.shape
+    hit = rng.random((n, length)) < rate
+    where = np.argwhere(hit)
+    if len(where) == 0:
+        return np.zeros(n, dtype=bool)
+    p = np.asarray(weights, dtype=np.float64)
+    kinds = rng.choice(len(MUTATION_KINDS), size=len(where), p=p / p.sum())
+    moduli = language.modulus_table()
+    for (i, j), kind in zip(where, kinds, strict=True):
+        op = int(commands[i, j, 0])
+        if kind == OPERAND:
+            used = [k for k in (1, 2) if moduli[op, k - 1] > 1]
+            if not used:
+                kind = REPLACE
+            else:
+                k = used[int(rng.integers(0, len(used)))]
+                step = 1 if rng.random() < 0.5 else -1
+                commands[i, j, k] = (commands[i, j, k] + step) % moduli[op, k - 1]
+        if kind == REPLACE:
+            commands[i, j] = random_commands(rng, (1,), language, nop_share)[0]
+        elif kind == POINTER:
+            k = int(rng.integers(0, 3))
+            step = 1 if rng.random() < 0.5 else -1
+            pointers[i, k] = (pointers[i, k] + step) % (length + 1)
+        elif kind == OPCODE:
+            step = 1 if rng.random() < 0.5 else -1
+            new = (op + step) % OPCODE_COUNT
+            commands[i, j, 0] = new
+            commands[i, j, 1] %= moduli[new, 0]
+            commands[i, j, 2] %= moduli[new, 1]
+    return hit.any(axis=1)

@@ -1,0 +1,84 @@
+"""The genetic algorithm's parameter set. Defaults are the paper's values (docs/evolution.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+TRAINING_NOISE_MODES = ("fixed", "resample")
+
+
+@dataclass(frozen=True)
+class GAParams:
+    """Every setting of one evolutionary run; each is overridable by config file or ``--set``."""
+
+    population: int = 800
+    genome_length: int = 30
+    elite_fraction: float = 0.1  # the best 10% are copied unchanged
+    tournament_size: int = 2  # tournament selection with replacement for the other 90%
+    mutation_rate: float = 1 / 500  # initial probability, per command, of a mutation
+    crossover_rate: float = 0.1  # initial probability, per individual, of segment crossover
+    rate_growth: float = 50.0  # after s stagnant generations, rates × (1 + s / rate_growth)
+    max_mutation_rate: float = 1 / 30
+    max_crossover_rate: float = 0.5
+    stagnation_limit: int = 120  # stop after this many generations without improvement
+    max_generations: int = 1000
+    training_pairs: int = 15
+    test_pairs: int = 30
+    training_noise: Literal["fixed", "resample"] = "fixed"
+    # Relative weights of the mutation kinds: replace the command, raise/lower one operand,
+    # move a handler pointer by one, raise/lower the opcode (0: not used, as in the paper).
+    replace_weight: float = 1.0
+    operand_weight: float = 1.0
+    pointer_weight: float = 1.0
+    opcode_weight: float = 0.0
+    initial_nop_share: float = 1 / 11  # probability of NOP in a random initial command
+
+    def __post_init__(self) -> None:
+        if self.population < 2:
+            raise ValueError(f"population must be at least 2, got {self.population}")
+        if self.genome_length < 1:
+            raise ValueError(f"genome_length must be at least 1, got {self.genome_length}")
+        if not 0 <= self.elite_fraction < 1:
+            raise ValueError(f"elite_fraction must be in [0, 1), got {self.elite_fraction}")
+        if self.tournament_size < 1:
+            raise ValueError(f"tournament_size must be at least 1, got {self.tournament_size}")
+        for name in ("mutation_rate", "crossover_rate", "max_mutation_rate", "max_crossover_rate",
+                     "initial_nop_share"):
+            value = getattr(self, name)
+            if not 0 <= value <= 1:
+                raise ValueError(f"{name} must be a probability in [0, 1], got {value}")
+        if not self.rate_growth > 0:
+            raise ValueError(f"rate_growth must be positive, got {self.rate_growth}")
+        if self.stagnation_limit < 1:
+            raise ValueError(f"stagnation_limit must be at least 1, got {self.stagnation_limit}")
+        if self.max_generations < 0:
+            raise ValueError(f"max_generations must be non-negative, got {self.max_generations}")
+        if self.training_pairs < 1 or self.test_pairs < 1:
+            raise ValueError("training_pairs and test_pairs must be at least 1")
+        if self.training_noise not in TRAINING_NOISE_MODES:
+            raise ValueError(f"training_noise must be 'fixed' or 'resample', got {self.training_noise!r}")
+        weights = (self.replace_weight, self.operand_weight, self.pointer_weight, self.opcode_weight)
+        if min(weights) < 0 or sum(weights) <= 0:
+            raise ValueError("mutation weights must be non-negative and not all zero")
+
+    @property
+    def elite_count(self) -> int:
+        return int(round(self.elite_fraction * self.population))
+
+    def rates(self, stagnation: int) -> tuple[float, float]:
+        """(mutation, crossover) rates after ``stagnation`` generations without improvement.
+
+        Each grows as initial × (1 + s / rate_growth) up to its cap (a cap below the initial
+        rate leaves the initial rate unchanged); an improvement resets s, and so the rates, to 0.
+        """
+        growth = 1.0 + stagnation / self.rate_growth
+        mutation_cap = max(self.max_mutation_rate, self.mutation_rate)
+        crossover_cap = max(self.max_crossover_rate, self.crossover_rate)
+        return (
+            min(mutation_cap, self.mutation_rate * growth),
+            min(crossover_cap, self.crossover_rate * growth),
+        )
+
+
+PAPER = GAParams()

@@ -1,0 +1,108 @@
+"""The whole search state as one explicit value, its logbook rows, and their serialisation.
+
+A :class:`GAState` holds everything the next generation depends on; the random stream of
+generation g is derived from (seed, g) alone, so no generator state needs saving. A state
+serialises to JSON plus raw little-endian array bytes (never pickle): a checkpoint read from a
+foreign file can at worst be rejected, never run code.
+"""
+
+from __future__ import annotations
+
+import json
+import zlib
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
+
+from ..language import Genome
+
+STATE_FORMAT = 1
+
+
+@dataclass(frozen=True, eq=False)
+class GAState:
+    """The population after ``generation`` and everything the search has learned so far."""
+
+    generation: int
+    commands: np.ndarray  # (population, length, 3) int64, canonical
+    pointers: np.ndarray  # (population, 3) int64
+    fitness: np.ndarray  # (population,) training fitness of each individual
+    best_commands: np.ndarray  # best genome seen so far (by training fitness)
+    best_pointers: np.ndarray
+    best_fitness: float
+    best_generation: int  # generation in which the best was found
+    stagnation: int  # generations since the best last improved
+    evaluations: int  # genome evaluations (each over all training pairs) so far
+
+    @property
+    def best_genome(self) -> Genome:
+        return Genome(self.best_commands, self.best_pointers)
+
+    _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers")
+
+    def to_bytes(self) -> bytes:
+        """Self-describing bytes: a JSON header, then the zlib-compressed arrays."""
+        arrays = {}
+        payload = bytearray()
+        for name in self._ARRAYS:
+            array = np.ascontiguousarray(getattr(self, name))
+            dtype = "<i8" if array.dtype.kind == "i" else "<f8"
+            data = array.astype(dtype).tobytes()
+            arrays[name] = {"dtype": dtype, "shape": list(array.shape), "offset": len(payload), "size": len(data)}
+            payload += data
+        header = {
+            "format": STATE_FORMAT,
+            "scalars": {f.name: getattr(self, f.name) for f in fields(self) if f.name not in self._ARRAYS},
+            "arrays": arrays,
+        }
+        head = json.dumps(header, sort_keys=True).encode()
+        return len(head).to_bytes(4, "little") + head + zlib.compress(bytes(payload), 6)
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> GAState:
+        """Inverse of :meth:`to_bytes`; raises ValueError on anything malformed."""
+        try:
+            size = int.from_bytes(data[:4], "little")
+            header = json.loads(data[4 : 4 + size])
+            if header.get("format") != STATE_FORMAT:
+                raise ValueError(f"unknown checkpoint format {header.get('format')!r}")
+            payload = zlib.decompress(data[4 + size :])
+            values = dict(header["scalars"])
+            for name in cls._ARRAYS:
+                spec = header["arrays"][name]
+                if spec["dtype"] not in ("<i8", "<f8"):
+                    raise ValueError(f"bad dtype {spec['dtype']!r}")
+                chunk = payload[spec["offset"] : spec["offset"] + spec["size"]]
+                values[name] = np.frombuffer(chunk, dtype=spec["dtype"]).reshape(spec["shape"]).copy()
+            return cls(**values)
+        except (KeyError, TypeError, ValueError, zlib.error, json.JSONDecodeError) as exc:
+            raise ValueError(f"corrupt checkpoint: {exc}") from None
+
+
+@dataclass(frozen=True)
+class LogRow:
+    """One generation of the logbook."""
+
+    generation: int
+    best: float  # best training fitness in this generation
+    mean: float
+    median: float
+    best_so_far: float
+    mutation_rate: float  # rates that produced this generation
+    crossover_rate: float
+    evaluations: int  # genomes evaluated in this generation (copies are not re-evaluated)
+    total_evaluations: int
+    stagnation: int
+    seconds: float  # wall time of this generation
+
+    def as_dict(self) -> dict[str, float | int]:
+        return asdict(self)
+
+    def deterministic(self) -> tuple:
+        """Everything but the wall time: identical for identical runs."""
+        d = self.as_dict()
+        d.pop("seconds")
+        return tuple(d.values())
+
+
+LOG_FIELDS = tuple(f.name for f in fields(LogRow))

@@ -1,0 +1,255 @@
+"""The genetic algorithm: operators, elitism, adaptive rates, stopping, determinism, learning."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from monitorgp.evolve import PAPER, GAParams, Problem, evolve, initial_state, next_generation
+from monitorgp.evolve.operators import (
+    crossover,
+    initial_population,
+    mutate,
+    random_commands,
+    tournament,
+)
+from monitorgp.language import DEFAULT_LANGUAGE, OPCODE_COUNT, GenomeBatch, Op, format_program
+from monitorgp.sim import TEST_STREAM, Condition, evaluate
+
+CONDITION = Condition(0.2, (2.0, 10.0))
+SMALL = replace(PAPER, population=60, max_generations=25)
+
+
+def is_canonical(commands, pointers, length):
+    return (
+        np.array_equal(DEFAULT_LANGUAGE.canonical_commands(commands), commands)
+        and commands.shape[-2] == length
+        and ((pointers >= 0) & (pointers <= length)).all()
+    )
+
+
+# ----------------------------------------------------------------------------- operators
+
+
+def test_random_commands_are_canonical_and_respect_the_nop_share():
+    rng = np.random.default_rng(0)
+    commands = random_commands(rng, (4000, 30), nop_share=0.5)
+    assert np.array_equal(DEFAULT_LANGUAGE.canonical_commands(commands), commands)
+    share = (commands[..., 0] == Op.NOP).mean()
+    assert abs(share - 0.5) < 0.01
+    others = np.bincount(commands[..., 0][commands[..., 0] != Op.NOP], minlength=OPCODE_COUNT)[1:]
+    assert others.min() > 0.8 * others.mean()
+
+
+@pytest.mark.parametrize("rate", [0.0, 0.05, 1.0])
+def test_mutation_keeps_genomes_legal_and_lengths_fixed(rate):
+    rng = np.random.default_rng(1)
+    commands, pointers = initial_population(rng, 200, 30, DEFAULT_LANGUAGE, 1 / 11)
+    before = commands.copy(), pointers.copy()
+    weights = (1.0, 1.0, 1.0, 1.0)
+    changed = mutate(rng, commands, pointers, rate, weights)
+    assert is_canonical(commands, pointers, 30)
+    differs = (commands != before[0]).any(axis=(1, 2)) | (pointers != before[1]).any(axis=1)
+    assert not (differs & ~changed).any()  # only genomes reported as changed differ
+    if rate == 0.0:
+        assert not changed.any()
+    if rate == 1.0:
+        assert changed.all() and differs.mean() > 0.95
+
+
+def test_each_mutation_kind_does_what_it_says():
+    rng = np.random.default_rng(2)
+    n = 3000
+    base = np.tile(np.array([[Op.IF_STOP, 2, 50]]), (n, 1, 1))
+    for kind, weights in [("operand", (0, 1, 0, 0)), ("pointer", (0, 0, 1, 0)), ("opcode", (0, 0, 0, 1))]:
+        commands = base.copy()
+        pointers = np.full((n, 3), 1, dtype=np.int64)
+        mutate(rng, commands, pointers, 1.0, weights)
+        if kind == "operand":
+            da = np.abs(commands[:, 0, 1] - 2)
+            db = np.abs(commands[:, 0, 2] - 50)
+            assert ((da == 1) ^ (db == 1)).all()  # exactly one operand moved by one
+            assert (commands[:, 0, 0] == Op.IF_STOP).all()
+        elif kind == "pointer":
+            assert np.array_equal(commands, base)
+            moved = np.abs(pointers - 1).sum(axis=1)
+            assert (moved == 1).all()  # one pointer moved by one (wrapping 0..L never needed here)
+        else:
+            assert set(commands[:, 0, 0]) == {Op.LOOP_EVA, Op.ENABLE}  # IF ± 1
+    # LOOP k TIMES and LOOP EVA n TIMES are opcode neighbours: one step apart.
+    commands = np.tile(np.array([[Op.LOOP_TIMES, 3, 0]]), (400, 1, 1))
+    mutate(rng, commands, np.zeros((400, 3), dtype=np.int64), 1.0, (0, 0, 0, 1))
+    assert {tuple(c) for c in commands[:, 0]} == {(Op.LOOP_EVA, 3, 0), (Op.SETCOURSEGOAL + 1, 3, 0)}
+
+
+def test_operand_mutation_of_a_command_without_operands_replaces_it():
+    rng = np.random.default_rng(3)
+    commands = np.tile(np.array([[Op.MOVE, 0, 0]]), (500, 1, 1))
+    mutate(rng, commands, np.zeros((500, 3), dtype=np.int64), 1.0, (0, 1, 0, 0))
+    assert is_canonical(commands, np.zeros((500, 3), dtype=np.int64), 1)
+    assert (commands[:, 0, 0] != Op.MOVE).mean() > 0.8
+
+
+def marked(n, length):
+    commands = np.zeros((n, length, 3), dtype=np.int64)
+    commands[..., 0] = np.arange(n)[:, None]  # which individual the material came from
+    commands[..., 1] = np.arange(length)[None, :]  # its position there
+    return commands
+
+
+def test_crossover_conserves_material_and_reports_changes():
+    commands = marked(50, 30)
+    changed = crossover(np.random.default_rng(4), commands, 0.3)
+    assert changed.any()
+    assert np.bincount(commands[..., 0].ravel(), minlength=50).sum() == 50 * 30
+    assert not ((commands[..., 0] != np.arange(50)[:, None]).any(axis=1) & ~changed).any()
+
+
+def test_one_crossover_swaps_two_equal_length_segments():
+    for seed in range(200):
+        commands = marked(40, 30)
+        changed = crossover(np.random.default_rng(seed), commands, 0.025)
+        if changed.sum() == 2:
+            break
+    else:
+        pytest.fail("no single crossover in 200 seeds")
+    i, j = np.flatnonzero(changed)
+    in_i = np.flatnonzero(commands[i, :, 0] == j)
+    in_j = np.flatnonzero(commands[j, :, 0] == i)
+    assert len(in_i) == len(in_j) >= 1
+    for block, source in ((in_i, commands[i]), (in_j, commands[j])):
+        assert np.array_equal(block, np.arange(block[0], block[0] + len(block)))  # contiguous
+        origin = source[block, 1]
+        assert np.array_equal(origin, np.arange(origin[0], origin[0] + len(origin)))  # in order
+
+
+def test_tournament_prefers_the_fitter_and_samples_with_replacement():
+    rng = np.random.default_rng(5)
+    fitness = np.arange(100, dtype=float)
+    winners = tournament(rng, fitness, 20000, 2)
+    # P(winner = i) = (2i + 1) / n² for tournaments of two with replacement.
+    expected = (2 * np.arange(100) + 1) / 100**2
+    observed = np.bincount(winners, minlength=100) / len(winners)
+    assert np.abs(observed - expected).max() < 0.004
+    assert observed[0] > 0  # the worst can win against itself
+
+
+# ----------------------------------------------------------------------------- the loop
+
+
+def test_elitism_keeps_the_best_and_best_never_falls():
+    problem = Problem(CONDITION, 11, SMALL)
+    state, _ = initial_state(problem)
+    for _ in range(15):
+        best_before = state.best_fitness
+        top = np.argsort(-state.fitness, kind="stable")[: SMALL.elite_count]
+        new, row = next_generation(problem, state)
+        for i in top:  # every elite is copied unchanged, at the front
+            j = list(top).index(i)
+            assert np.array_equal(new.commands[j], state.commands[i])
+            assert np.array_equal(new.pointers[j], state.pointers[i])
+            assert new.fitness[j] == state.fitness[i]
+        assert new.best_fitness >= best_before
+        assert row.best >= best_before
+        state = new
+
+
+def test_cached_fitness_equals_a_fresh_evaluation():
+    problem = Problem(CONDITION, 12, SMALL)
+    state, _ = initial_state(problem)
+    for _ in range(10):
+        state, row = next_generation(problem, state)
+        assert row.evaluations < SMALL.population  # elites and copies were not re-evaluated
+    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.training_trials(0)).fitness
+    assert np.array_equal(fresh, state.fitness)
+
+
+def test_rates_grow_with_stagnation_and_are_capped():
+    p = GAParams(mutation_rate=0.002, crossover_rate=0.1, rate_growth=50)
+    assert p.rates(0) == (0.002, 0.1)
+    assert p.rates(50) == pytest.approx((0.004, 0.2))
+    assert p.rates(10**6) == pytest.approx((1 / 30, 0.5))
+    assert GAParams(mutation_rate=0.1).rates(0)[0] == 0.1  # an initial rate above the cap stays
+
+
+def test_rates_reset_on_improvement_in_the_logbook():
+    result = evolve(CONDITION, 3, replace(SMALL, max_generations=60))
+    rows = result.logbook
+    for before, row in zip(rows, rows[1:], strict=False):
+        assert (row.mutation_rate, row.crossover_rate) == pytest.approx(SMALL.rates(before.stagnation))
+        if row.best_so_far > before.best_so_far:
+            assert row.stagnation == 0
+        else:
+            assert row.stagnation == before.stagnation + 1
+    assert any(r.stagnation > 0 for r in rows) and any(r.stagnation == 0 for r in rows[1:])
+
+
+def test_stopping_rule_stagnation_and_generation_limit():
+    result = evolve(CONDITION, 4, replace(SMALL, stagnation_limit=5, max_generations=500))
+    assert result.stop_reason == "stagnation"
+    last = result.logbook[-1]
+    assert last.stagnation == 5
+    assert result.generations == result.state.best_generation + 5
+    result = evolve(CONDITION, 4, replace(SMALL, stagnation_limit=500, max_generations=7))
+    assert result.stop_reason == "max_generations"
+    assert result.generations == 7 and len(result.logbook) == 8  # generations 0..7
+
+
+def test_same_seed_same_run_for_any_thread_count():
+    a = evolve(CONDITION, 5, SMALL, threads=1)
+    b = evolve(CONDITION, 5, SMALL, threads=2)
+    assert a.best_genome == b.best_genome
+    assert [r.deterministic() for r in a.logbook] == [r.deterministic() for r in b.logbook]
+    assert np.array_equal(a.state.commands, b.state.commands)
+    c = evolve(CONDITION, 6, SMALL)
+    assert [r.deterministic() for r in a.logbook] != [r.deterministic() for r in c.logbook]
+
+
+def test_a_run_in_pieces_equals_a_run_straight_through():
+    whole = evolve(CONDITION, 7, SMALL)
+    piece = evolve(CONDITION, 7, SMALL, max_new_generations=9)
+    assert not piece.finished and piece.generations == 8
+    rows = list(piece.logbook)
+    state = piece.state
+    while True:
+        piece = evolve(CONDITION, 7, SMALL, checkpoint=state, max_new_generations=6)
+        rows += piece.logbook
+        state = piece.state
+        if piece.finished:
+            break
+    assert [r.deterministic() for r in rows] == [r.deterministic() for r in whole.logbook]
+    assert state.best_genome == whole.best_genome
+
+
+def test_resampled_training_noise_changes_every_generation():
+    params = replace(SMALL, training_noise="resample", max_generations=3)
+    problem = Problem(CONDITION, 8, params)
+    a, b = problem.training_trials(1), problem.training_trials(2)
+    assert np.array_equal(a.pairs.start_distance, b.pairs.start_distance)  # same pairs
+    assert not np.array_equal(a.normals, b.normals)  # fresh noise
+    result = evolve(CONDITION, 8, params)
+    assert all(r.evaluations == params.population for r in result.logbook)
+
+
+def test_invalid_parameters_are_refused():
+    for bad in (dict(population=1), dict(mutation_rate=-0.1), dict(crossover_rate=1.5),
+                dict(elite_fraction=1.0), dict(training_noise="sometimes"), dict(stagnation_limit=0),
+                dict(replace_weight=0, operand_weight=0, pointer_weight=0, opcode_weight=0)):
+        with pytest.raises(ValueError):
+            GAParams(**bad)
+
+
+def test_evolution_learns_to_beat_doing_nothing():
+    """Population 200, 100 generations, w = 0.2, 2–10: the best of three seeds (chosen, as in
+    the paper, by training fitness) beats doing nothing on 30 fresh test pairs by at least 50."""
+    params = replace(PAPER, population=200, max_generations=100)
+    results = [evolve(CONDITION, seed, params) for seed in (1, 2, 3)]
+    best = max(results, key=lambda r: r.best_fitness)
+    test = CONDITION.trials(0, 30, stream=TEST_STREAM)
+    from monitorgp import strategies
+
+    nothing = evaluate(strategies.load("nothing"), test).fitness[0]
+    evolved = evaluate(best.best_genome, test).fitness[0]
+    assert evolved >= nothing + 50, format_program(best.best_genome)
