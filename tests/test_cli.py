@@ -162,3 +162,87 @@ def test_installed_console_script_reports_errors_without_traceback(tmp_path):
     assert f"{bad}:2:" in done.stderr and "Traceback" not in done.stderr
     ok = subprocess.run([*command, "show", "pr"], capture_output=True, text=True, timeout=120)
     assert ok.returncode == 0 and ok.stdout.startswith("MAIN:")
+
+
+# ----------------------------------------------------------------------------- evolve
+
+
+def test_evolve_json_reports_the_run_and_resumes_finished_runs(capsys, tmp_path):
+    db = tmp_path / "r.db"
+    args = ["evolve", "--noise", "0.2", "--distance", "2-10", "--seed", "3", "--population", "40",
+            "--max-generations", "12", "--db", str(db), "--json"]
+    status, out, err = cli(capsys, *args)
+    assert status == 0, err
+    first = json.loads(out)
+    for key in ("best_program", "train_fitness", "test_fitness", "generations", "seed"):
+        assert key in first
+    assert first["generations"] == 12 and first["seed"] == 3
+    assert first["parameters"]["ga"]["population"] == 40
+    status, out, _ = cli(capsys, *args)  # the same arguments: the stored run, not a new one
+    assert json.loads(out) == first
+
+
+def test_evolve_human_output_ends_with_the_program_and_fitness(capsys, tmp_path):
+    status, out, err = cli(capsys, "evolve", "--population", "30", "--max-generations", "5",
+                           "--db", str(tmp_path / "r.db"))
+    assert status == 0, err
+    assert out.startswith("MAIN:")
+    assert "training fitness" in out and "test fitness" in out and "5 generations" in out
+
+
+def test_evolve_config_file_and_set_overrides(capsys, tmp_path):
+    config = tmp_path / "ga.toml"
+    config.write_text("[ga]\npopulation = 30\nmax_generations = 4\nmutation_rate = 0.01\n[sim]\nmonitor_cost = 5\n")
+    status, out, err = cli(capsys, "evolve", "--config", str(config), "--set", "max_generations=6",
+                           "--set", "sim.closeness_scale=3", "--db", str(tmp_path / "r.db"), "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert data["parameters"]["ga"]["population"] == 30
+    assert data["parameters"]["ga"]["mutation_rate"] == 0.01
+    assert data["generations"] == 6  # --set beats the file
+    assert data["parameters"]["sim"]["monitor_cost"] == 5.0
+    assert data["parameters"]["sim"]["closeness_scale"] == 3.0
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--population", "1"], "--population"),
+        (["--set", "mutation_rate=-0.1"], "mutation_rate"),
+        (["--set", "crossover_rate=2"], "crossover_rate"),
+        (["--distance", "10-2"], "LO must not exceed HI"),
+        (["--noise", "-1"], "--noise"),
+        (["--set", "no_such_field=3"], "unknown field 'no_such_field'"),
+        (["--set", "population"], "NAME=VALUE"),
+        (["--stagnation", "0"], "--stagnation"),
+    ],
+)
+def test_evolve_bad_parameters_leave_the_database_untouched(capsys, tmp_path, args, fragment):
+    db = tmp_path / "r.db"
+    assert cli(capsys, "evolve", "--population", "20", "--max-generations", "2", "--db", str(db))[0] == 0
+    before = db.read_bytes()
+    status, _, err = cli(capsys, "evolve", "--db", str(db), *args)
+    assert status == 2 and fragment in err and err.count("\n") == 1
+    assert db.read_bytes() == before
+
+
+@pytest.mark.parametrize("content", [b"hello, I am a text file\n", b"SQLite format 3\x00" + b"\x00" * 200])
+def test_evolve_refuses_foreign_database_files(capsys, tmp_path, content):
+    db = tmp_path / "foreign.db"
+    db.write_bytes(content)
+    status, _, err = cli(capsys, "evolve", "--population", "20", "--db", str(db))
+    assert status == 2 and str(db) in err and err.count("\n") == 1
+    assert db.read_bytes() == content
+
+
+def test_evolve_bad_config_files(capsys, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[ga\npopulation = 3\n")
+    status, _, err = cli(capsys, "evolve", "--config", str(bad), "--db", str(tmp_path / "r.db"))
+    assert status == 2 and "invalid TOML" in err and "line 1" in err
+    bad.write_text("[ga]\npopulation = 'many'\n")
+    status, _, err = cli(capsys, "evolve", "--config", str(bad), "--db", str(tmp_path / "r.db"))
+    assert status == 2 and "[ga].population: expected an integer" in err
+    status, _, err = cli(capsys, "evolve", "--config", str(tmp_path / "missing.toml"))
+    assert status == 2 and "no such file" in err
+    assert not (tmp_path / "r.db").exists()
