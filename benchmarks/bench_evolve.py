@@ -2,8 +2,9 @@
 
 Prints JSON with:
 * the median wall time of one generation in paper-sized runs (copies and elites are not
-  re-evaluated under fixed training noise), and of one generation that evaluates all 800
-  genomes (training noise resampled every generation, so nothing can be reused);
+  re-evaluated under fixed training noise), and the time to evaluate all 800 genomes of an
+  evolved population (the final one of a 1000-generation run) on the 15 training pairs, which is
+  what every generation costs when training noise is resampled;
 * the wall time of whole paper-sized runs (stop after 120 stagnant generations, at most 1000)
   for a few seeds, and of a run forced to the full 1000 generations.
 
@@ -21,15 +22,18 @@ from dataclasses import replace
 import numba
 
 from monitorgp.evolve import PAPER, evolve
-from monitorgp.sim import Condition
+from monitorgp.language import GenomeBatch
+from monitorgp.sim import Condition, evaluate
 
 CONDITION = Condition(0.2, (2.0, 10.0))
 
 
-def timed_run(seed: int, params) -> dict:
+def timed_run(seed: int, params, keep: list | None = None) -> dict:
     start = time.perf_counter()
     result = evolve(CONDITION, seed, params, threads=1)
     seconds = time.perf_counter() - start
+    if keep is not None:
+        keep.append(result)
     return {
         "seed": seed,
         "seconds": round(seconds, 3),
@@ -49,8 +53,16 @@ def main() -> None:
     evolve(CONDITION, 0, replace(PAPER, population=20, max_generations=2), threads=1)  # compile
 
     runs = [timed_run(seed, PAPER) for seed in range(1, args.seeds + 1)]
-    full = timed_run(1, replace(PAPER, stagnation_limit=10_000, max_generations=1000))
-    resampled = evolve(CONDITION, 1, replace(PAPER, training_noise="resample", max_generations=20), threads=1)
+    kept: list = []
+    full = timed_run(1, replace(PAPER, stagnation_limit=10_000, max_generations=1000), kept)
+    final = kept[0].state
+    batch = GenomeBatch.uniform(final.commands, final.pointers)
+    trials = CONDITION.trials(1, PAPER.training_pairs)
+    full_evaluation = []
+    for _ in range(7):
+        start = time.perf_counter()
+        evaluate(batch, trials, threads=1)
+        full_evaluation.append(time.perf_counter() - start)
     print(json.dumps({
         "benchmark": "evolve",
         "condition": CONDITION.label(),
@@ -58,8 +70,7 @@ def main() -> None:
         "population": PAPER.population,
         "training_pairs": PAPER.training_pairs,
         "median_generation_ms": statistics.median(r["median_generation_ms"] for r in runs),
-        "median_full_evaluation_generation_ms": round(
-            1000 * statistics.median(r.seconds for r in resampled.logbook[1:]), 3),
+        "evolved_population_full_evaluation_ms": round(1000 * statistics.median(full_evaluation), 3),
         "median_paper_run_seconds": statistics.median(r["seconds"] for r in runs),
         "thousand_generation_run_seconds": full["seconds"],
         "runs": runs,
