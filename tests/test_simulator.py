@@ -200,6 +200,18 @@ def test_proportional_reduction_distance_counts_only_reading_loops():
     assert t.measures["moves"] == 1 + 2 * 4
     assert t.measures["distance_travelled"] == pytest.approx(0.9)
     assert t.measures["pr_distance"] == pytest.approx(0.8)
+    assert t.measures["pr_units"] == 4  # floor(4.9)
+
+
+def test_pr_units_count_only_readings_followed_by_pr_moves():
+    from monitorgp import strategies
+    from monitorgp.sim import make_trials, trace
+
+    for t in trace(strategies.load("pr"), make_trials(2, 20, (2, 10), 0.2)):
+        used = [p for p in t.monitoring_points if p["value"] > 1.0]  # the others stop the trial
+        if t.measures["hits"] == 0:
+            assert t.measures["pr_units"] == sum(math.floor(p["value"]) for p in used)
+            assert t.measures["pr_distance"] == pytest.approx(0.4 * t.measures["pr_units"])
 
 
 # ----------------------------------------------------------------------------- stopping

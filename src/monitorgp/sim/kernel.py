@@ -57,6 +57,7 @@ MEASURE_NAMES = (
     "moves",  # executed MOVEs
     "distance_travelled",
     "pr_distance",  # distance moved inside a LOOP EVA 3 whose count came from a reading
+    "pr_units",  # sum of floor(reading) over readings followed by such moves
     "end_reason",  # END_OF_PROGRAM, END_STOP or END_BUDGET
 )
 (
@@ -71,6 +72,7 @@ MEASURE_NAMES = (
     M_MOVES,
     M_DISTANCE,
     M_PR_DISTANCE,
+    M_PR_UNITS,
     M_END_REASON,
 ) = range(len(MEASURE_NAMES))
 END_OF_PROGRAM, END_STOP, END_BUDGET = 0, 1, 2
@@ -190,6 +192,8 @@ def run_trial(
     monitor_energy = 0.0
     travelled = 0.0
     pr_travelled = 0.0
+    pr_units = 0.0
+    unit_pending = 0.0  # floor of the last reading, until a PR move uses it
     steps = 0
     events = 0
     end_reason = END_OF_PROGRAM
@@ -258,6 +262,8 @@ def run_trial(
                 travelled += moved
                 if (pr_active0 if ctx == 0 else pr_active1) > 0:
                     pr_travelled += moved
+                    pr_units += unit_pending
+                    unit_pending = 0.0
                 now_contact = max(abs(x), abs(y)) <= half + EPS
                 if now_contact and not contact:
                     hits += 1
@@ -295,6 +301,7 @@ def run_trial(
                         if reading < 0.0:
                             reading = 0.0
                     readings += 1
+                    unit_pending = math.floor(reading + EPS)
                     value = reading
                     if reading != eva[3]:
                         eva[3] = reading
@@ -368,6 +375,7 @@ def run_trial(
     out[M_MOVES] = moves
     out[M_DISTANCE] = travelled
     out[M_PR_DISTANCE] = pr_travelled
+    out[M_PR_UNITS] = pr_units
     out[M_END_REASON] = end_reason
     out[M_FITNESS] = (
         kp[K_BASE]
