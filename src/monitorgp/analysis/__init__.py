@@ -1,0 +1,1 @@
+"""Analysis: measures of behaviour, per-cell summaries, figures."""

@@ -1,6 +1,32 @@
-"""Experiments: run specifications, the results store, and (later) grids and executors."""
+"""Experiments: grids of conditions × seeds, resumable runs, the results store, executors."""
 
+from .design import Cell, Experiment, experiment_from_definition, load_experiment, load_preset, preset_names, resolve
+from .executors import DaskExecutor, ExecutorError, ProcessExecutor, SerialExecutor, make_executor
+from .runner import Progress, run_chunk, run_experiment
 from .runs import RunSpec, advance, retest, run_stored
 from .store import RunRecord, Store, StoreError
 
-__all__ = ["RunRecord", "RunSpec", "Store", "StoreError", "advance", "retest", "run_stored"]
+__all__ = [
+    "Cell",
+    "DaskExecutor",
+    "Experiment",
+    "ExecutorError",
+    "ProcessExecutor",
+    "Progress",
+    "RunRecord",
+    "RunSpec",
+    "SerialExecutor",
+    "Store",
+    "StoreError",
+    "advance",
+    "experiment_from_definition",
+    "load_experiment",
+    "load_preset",
+    "make_executor",
+    "preset_names",
+    "resolve",
+    "retest",
+    "run_chunk",
+    "run_experiment",
+    "run_stored",
+]

@@ -29,7 +29,7 @@ from typing import Any
 from ..evolve import LOG_FIELDS, GAState, LogRow
 
 APPLICATION = "monitorgp"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 SQLITE_MAGIC = b"SQLite format 3\x00"
 
 SCHEMA = """
@@ -76,14 +76,29 @@ CREATE TABLE retests (
     final_distance REAL NOT NULL, hits INTEGER NOT NULL, monitors INTEGER NOT NULL,
     readings INTEGER NOT NULL, monitor_cost REAL NOT NULL, energy REAL NOT NULL,
     steps INTEGER NOT NULL, moves INTEGER NOT NULL, distance_travelled REAL NOT NULL,
-    pr_distance REAL NOT NULL, end_reason TEXT NOT NULL, fitness REAL NOT NULL,
+    pr_distance REAL NOT NULL, pr_units REAL NOT NULL, end_reason TEXT NOT NULL,
+    fitness REAL NOT NULL,
     PRIMARY KEY (run_id, trial)
+);
+CREATE TABLE experiments (
+    id INTEGER PRIMARY KEY,
+    name TEXT NOT NULL UNIQUE,
+    definition TEXT NOT NULL,           -- JSON: the grid, seeds, GA and simulator parameters
+    description TEXT NOT NULL,
+    created TEXT NOT NULL
+);
+CREATE TABLE experiment_runs (
+    experiment_id INTEGER NOT NULL REFERENCES experiments(id),
+    cell INTEGER NOT NULL,              -- index in Experiment.cells()
+    replicate INTEGER NOT NULL,
+    run_id INTEGER NOT NULL REFERENCES runs(id),
+    PRIMARY KEY (experiment_id, cell, replicate)
 );
 """
 
 RETEST_FIELDS = ("start_distance", "final_distance", "hits", "monitors", "readings",
                  "monitor_cost", "energy", "steps", "moves", "distance_travelled", "pr_distance",
-                 "end_reason", "fitness")
+                 "pr_units", "end_reason", "fitness")
 
 
 class StoreError(Exception):
@@ -250,8 +265,9 @@ class Store:
         return [self._record(r) for r in self.conn.execute("SELECT * FROM runs ORDER BY id")]
 
     def _record(self, row: sqlite3.Row | tuple) -> RunRecord:
-        names = [d[0] for d in self.conn.execute("SELECT * FROM runs LIMIT 0").description]
-        data = dict(zip(names, row, strict=True))
+        if not hasattr(self, "_run_columns"):
+            self._run_columns = [d[0] for d in self.conn.execute("SELECT * FROM runs LIMIT 0").description]
+        data = dict(zip(self._run_columns, row, strict=True))
         return RunRecord(
             id=data["id"], key=data["key"], definition=json.loads(data["definition"]),
             status=data["status"], generations=data["generations"], stop_reason=data["stop_reason"],
@@ -263,21 +279,82 @@ class Store:
 
     def start_run(self, definition: dict[str, Any]) -> RunRecord:
         """The run with this definition, created (status 'running') if it is new."""
-        key = definition_key(definition)
-        existing = self.run(key)
-        if existing is not None:
-            return existing
-        condition = definition["condition"]
         with self.transaction() as conn:
-            conn.execute(
-                "INSERT INTO runs (key, definition, noise, distance_lo, distance_hi, seed, status, created, updated)"
-                " VALUES (?, ?, ?, ?, ?, ?, 'running', ?, ?)",
-                (key, json.dumps(definition, sort_keys=True), condition["noise"],
-                 condition["distance"][0], condition["distance"][1], definition["seed"], _now(), _now()),
-            )
-        record = self.run(key)
-        assert record is not None
-        return record
+            run_id = self._ensure_run(conn, definition)
+        return self.run_by_id(run_id)
+
+    @staticmethod
+    def _ensure_run(conn: sqlite3.Connection, definition: dict[str, Any]) -> int:
+        key = definition_key(definition)
+        row = conn.execute("SELECT id FROM runs WHERE key = ?", (key,)).fetchone()
+        if row is not None:
+            return row[0]
+        condition = definition["condition"]
+        cursor = conn.execute(
+            "INSERT INTO runs (key, definition, noise, distance_lo, distance_hi, seed, status, created, updated)"
+            " VALUES (?, ?, ?, ?, ?, ?, 'running', ?, ?)",
+            (key, json.dumps(definition, sort_keys=True), condition["noise"],
+             condition["distance"][0], condition["distance"][1], definition["seed"], _now(), _now()),
+        )
+        return int(cursor.lastrowid)
+
+    # ------------------------------------------------------------------ experiments
+
+    def register_experiment(
+        self,
+        definition: dict[str, Any],
+        description: str,
+        runs: Sequence[tuple[int, int, dict[str, Any]]],
+    ) -> int:
+        """Record an experiment and its runs (cell, replicate, run definition); returns its id.
+
+        Registering the same definition again is a no-op. A different definition under a name
+        already in the store is refused: results of two designs are never mixed.
+        """
+        name = definition["name"]
+        with self.transaction() as conn:
+            row = conn.execute("SELECT id, definition FROM experiments WHERE name = ?", (name,)).fetchone()
+            if row is not None:
+                stored = json.loads(row[1])
+                if stored != json.loads(json.dumps(definition)):
+                    raise StoreError(
+                        f"{self.path}: experiment {name!r} is stored with a different definition "
+                        f"({_first_difference(stored, definition)}); use another --db or rename the experiment"
+                    )
+                experiment_id = row[0]
+            else:
+                experiment_id = int(conn.execute(
+                    "INSERT INTO experiments (name, definition, description, created) VALUES (?, ?, ?, ?)",
+                    (name, json.dumps(definition, sort_keys=True), description, _now()),
+                ).lastrowid)
+            for cell, replicate, run_definition in runs:
+                run_id = self._ensure_run(conn, run_definition)
+                conn.execute(
+                    "INSERT OR IGNORE INTO experiment_runs (experiment_id, cell, replicate, run_id) VALUES (?, ?, ?, ?)",
+                    (experiment_id, cell, replicate, run_id),
+                )
+        return experiment_id
+
+    def experiments(self) -> list[dict[str, Any]]:
+        rows = self.conn.execute("SELECT id, name, definition, description, created FROM experiments ORDER BY id")
+        return [{"id": r[0], "name": r[1], "definition": json.loads(r[2]), "description": r[3], "created": r[4]}
+                for r in rows]
+
+    def experiment_runs(self, experiment_id: int) -> list[tuple[int, int, RunRecord]]:
+        """(cell, replicate, run) of an experiment, in cell and replicate order."""
+        rows = self.conn.execute(
+            "SELECT e.cell, e.replicate, r.* FROM experiment_runs e JOIN runs r ON r.id = e.run_id"
+            " WHERE e.experiment_id = ? ORDER BY e.cell, e.replicate", (experiment_id,)
+        ).fetchall()
+        return [(row[0], row[1], self._record(row[2:])) for row in rows]
+
+    def progress(self, run_id: int) -> tuple[int, float] | None:
+        """(last stored generation, best fitness so far) of a run, or None before generation 0."""
+        row = self.conn.execute(
+            "SELECT generation, best_so_far FROM logbook WHERE run_id = ? ORDER BY generation DESC LIMIT 1",
+            (run_id,),
+        ).fetchone()
+        return None if row is None else (row[0], row[1])
 
     def checkpoint(self, run_id: int) -> GAState | None:
         row = self.conn.execute("SELECT state FROM checkpoints WHERE run_id = ?", (run_id,)).fetchone()
@@ -351,6 +428,15 @@ class Store:
             f"SELECT {', '.join(RETEST_FIELDS)} FROM retests WHERE run_id = ? ORDER BY trial", (run_id,)
         )
         return [dict(zip(RETEST_FIELDS, row, strict=True)) for row in cursor]
+
+
+def _first_difference(old: Any, new: Any, path: str = "") -> str:
+    """A short description of the first place where two JSON values differ."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in sorted(set(old) | set(new)):
+            if old.get(key) != new.get(key):
+                return _first_difference(old.get(key), new.get(key), f"{path}.{key}" if path else key)
+    return f"{path or 'definition'}: stored {json.dumps(old)}, now {json.dumps(new)}"
 
 
 def _sqlite_reason(exc: sqlite3.Error) -> str:

@@ -1,0 +1,103 @@
+"""Per-cell summaries of an experiment read from the store."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import strategies
+from ..experiment import Experiment, Store, StoreError, experiment_from_definition
+from ..sim import TEST_STREAM, Condition, evaluate
+from .measures import trial_measures
+
+
+@dataclass(frozen=True)
+class CellSummary:
+    index: int
+    condition: Condition
+    runs: int
+    finished: int
+    started: int  # unfinished runs with at least one stored generation
+    best_run_id: int | None = None
+    best_seed: int | None = None
+    train_fitness: float | None = None  # of the best run by training fitness
+    test_fitness: float | None = None  # that run's best program on the cell's test pairs
+    nothing_fitness: float | None = None  # doing nothing on the same test pairs
+    test_fitness_runs: list[float] = field(default_factory=list)  # every finished run's retest
+    measures: dict[str, float] = field(default_factory=dict)
+    best_program: str | None = None
+
+    @property
+    def complete(self) -> bool:
+        return self.finished == self.runs
+
+
+def select_experiment(store: Store, name: str | None = None) -> tuple[int, Experiment]:
+    """The experiment ``name``, or the only one in the store."""
+    found = store.experiments()
+    if not found:
+        raise StoreError(f"{store.path}: holds no experiment (run `monitorgp experiment` first)")
+    if name is None:
+        if len(found) > 1:
+            names = ", ".join(e["name"] for e in found)
+            raise StoreError(f"{store.path}: holds several experiments ({names}); choose one with --experiment")
+        chosen = found[0]
+    else:
+        matches = [e for e in found if e["name"] == name]
+        if not matches:
+            names = ", ".join(e["name"] for e in found)
+            raise StoreError(f"{store.path}: no experiment named {name!r} (stored: {names})")
+        chosen = matches[0]
+    return chosen["id"], experiment_from_definition(chosen["definition"], chosen["description"])
+
+
+def summarize(store: Store, experiment_id: int, experiment: Experiment) -> list[CellSummary]:
+    by_cell: dict[int, list[Any]] = {}
+    for cell, _replicate, record in store.experiment_runs(experiment_id):
+        by_cell.setdefault(cell, []).append(record)
+    nothing = strategies.load("nothing")
+    out = []
+    for cell in experiment.cells():
+        records = by_cell.get(cell.index, [])
+        done = [r for r in records if r.finished]
+        started = sum(1 for r in records if not r.finished and store.progress(r.id) is not None)
+        test_trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs,
+                                            experiment.sim, stream=TEST_STREAM)
+        nothing_fitness = float(evaluate(nothing, test_trials, experiment.sim).fitness[0])
+        if not done:
+            out.append(CellSummary(cell.index, cell.condition, len(records), 0, started,
+                                   nothing_fitness=nothing_fitness))
+            continue
+        best = max(done, key=lambda r: (r.best_fitness, -r.id))
+        out.append(CellSummary(
+            index=cell.index, condition=cell.condition, runs=len(records), finished=len(done),
+            started=started, best_run_id=best.id, best_seed=best.definition["seed"],
+            train_fitness=best.best_fitness, test_fitness=best.test_fitness,
+            nothing_fitness=nothing_fitness, test_fitness_runs=[r.test_fitness for r in done],
+            measures=trial_measures(store.retest(best.id)), best_program=best.best_program,
+        ))
+    return out
+
+
+def summary_rows(cells: list[CellSummary]) -> list[dict[str, Any]]:
+    """Flat rows for tables and CSV export."""
+    rows = []
+    for c in cells:
+        lo, hi = c.condition.distance
+        m = c.measures
+        rows.append({
+            "cell": c.index, "noise": c.condition.noise, "distance_lo": lo, "distance_hi": hi,
+            "runs": c.runs, "finished": c.finished, "best_run_id": c.best_run_id, "best_seed": c.best_seed,
+            "train_fitness": c.train_fitness, "test_fitness": c.test_fitness,
+            "nothing_fitness": c.nothing_fitness,
+            "mean_test_fitness_runs": float(np.mean(c.test_fitness_runs)) if c.test_fitness_runs else None,
+            "readings": m.get("readings"), "monitor_cost": m.get("monitor_cost"),
+            "pr_share": m.get("pr_share"),
+            "pr_constant": None if m.get("pr_constant") is None or math.isnan(m["pr_constant"]) else m["pr_constant"],
+            "hits": m.get("hits"), "final_distance": m.get("final_distance"),
+            "best_program": c.best_program,
+        })
+    return rows

@@ -1,0 +1,58 @@
+"""The ``monitorgp`` command. It parses options, calls the library's layers and prints.
+
+Every user mistake (a bad option value, an unreadable or malformed file, an unusable store)
+ends in one line on stderr, ``monitorgp: error: …``, and exit status 2 — never a traceback.
+Commands live in one module per concern; importing them registers them on ``app``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from .. import __version__
+from . import evolution, experiments, programs  # noqa: F401  (register the commands)
+from .common import UserError, app
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        typer.echo(f"monitorgp {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True,
+                                 help="Print the version and exit."),
+) -> None:
+    """Learn an agent's monitoring strategy by genetic programming (Atkin & Cohen, 1993)."""
+
+
+# ----------------------------------------------------------------------------- entry point
+
+
+def _fail(message: str) -> int:
+    one_line = " ".join(str(message).split())
+    print(f"monitorgp: error: {one_line}", file=sys.stderr)
+    return 2
+
+
+def run(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status instead of exiting."""
+    try:
+        result = app(args=argv, prog_name="monitorgp", standalone_mode=False)
+    except UserError as exc:
+        return _fail(str(exc))
+    except (typer.Abort, KeyboardInterrupt):
+        print("monitorgp: interrupted", file=sys.stderr)
+        return 130
+    except typer.TyperException as exc:  # usage errors: bad option values, unknown options
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        return _fail(message)
+    return result if isinstance(result, int) else 0
+
+
+def main() -> None:
+    sys.exit(run())

@@ -1,0 +1,137 @@
+"""What every command shares: the app, user errors, and parsers of option values."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import typer
+
+from .. import strategies
+from ..config import ConfigError, build, parse_scalar
+from ..evolve import PAPER, GAParams
+from ..language import Genome, ProgramSyntaxError, parse_program
+from ..sim import DEFAULT_PARAMS, SimParams
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    help="Learn an agent's monitoring strategy by genetic programming (Atkin & Cohen, 1993).",
+)
+
+
+class UserError(Exception):
+    """A mistake in the user's input: reported in one line, exit status 2."""
+
+
+_NUMBER = r"[0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?"
+_DISTANCE = re.compile(rf"\s*({_NUMBER})\s*(?:-\s*({_NUMBER})\s*)?")
+
+
+def parse_distance(text: str) -> tuple[float, float]:
+    """``"5"`` → (5, 5); ``"2-10"`` → (2, 10). Raises UserError naming the option."""
+    match = _DISTANCE.fullmatch(text)
+    if match is None:
+        raise UserError(f"--distance: expected D or LO-HI with positive numbers, got {text!r}")
+    lo = float(match.group(1))
+    hi = float(match.group(2)) if match.group(2) is not None else lo
+    if lo <= 0:
+        raise UserError(f"--distance: distances must be positive, got {text!r}")
+    if lo > hi:
+        raise UserError(f"--distance: LO must not exceed HI, got {text!r}")
+    return lo, hi
+
+
+def check_noise(noise: float) -> float:
+    if not (math.isfinite(noise) and noise >= 0):
+        raise UserError(f"--noise: expected a non-negative number w, got {noise:g}")
+    return noise
+
+
+def check_positive(option: str, value: int) -> int:
+    if value <= 0:
+        raise UserError(f"{option}: expected a positive integer, got {value}")
+    return value
+
+
+def load_program(spec: str) -> Genome:
+    """A program file, or the name of a shipped reference strategy (see ``strategies``)."""
+    path = Path(spec)
+    if not path.exists() and spec in strategies.names():
+        return strategies.load(spec)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        known = ", ".join(strategies.names())
+        raise UserError(f"{spec}: no such program file (nor a reference strategy: {known})") from None
+    except OSError as exc:
+        raise UserError(f"{spec}: cannot read program file ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{spec}: not a text file (byte {exc.start} is not UTF-8)") from None
+    try:
+        return parse_program(text, source=spec)
+    except ProgramSyntaxError as exc:
+        raise UserError(str(exc)) from None
+
+
+def load_toml(path: Path) -> dict:
+    import tomllib
+
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        return tomllib.loads(data.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: invalid TOML ({exc})") from None
+
+
+def resolve_parameters(
+    config: Path | None, sets: list[str], ga: GAParams = PAPER, sim: SimParams = DEFAULT_PARAMS
+) -> tuple[GAParams, SimParams]:
+    """Defaults, then a config file's [ga] and [sim] tables, then ``--set NAME=VALUE``.
+
+    NAME is a GA field (``population``, or ``ga.population``) or a simulator field
+    (``sim.monitor_cost``).
+    """
+    try:
+        if config is not None:
+            data = load_toml(config)
+            unknown = set(data) - {"ga", "sim"}
+            if unknown:
+                raise UserError(f"{config}: unknown table [{sorted(unknown)[0]}] (expected [ga] and [sim])")
+            ga = build(GAParams, _table(data, "ga", config), f"{config} [ga]", ga)
+            sim = build(SimParams, _table(data, "sim", config), f"{config} [sim]", sim)
+        ga_values: dict = {}
+        sim_values: dict = {}
+        for item in sets:
+            name, sep, value = item.partition("=")
+            if not sep or not name.strip():
+                raise UserError(f"--set: expected NAME=VALUE, got {item!r}")
+            name = name.strip()
+            if name.startswith("sim."):
+                sim_values[name[4:]] = parse_scalar(value)
+            else:
+                ga_values[name.removeprefix("ga.")] = parse_scalar(value)
+        ga = build(GAParams, ga_values, "--set", ga)
+        sim = build(SimParams, sim_values, "--set sim", sim)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
+    return ga, sim
+
+
+def _table(data: dict, name: str, path: Path) -> dict:
+    table = data.get(name, {})
+    if not isinstance(table, dict):
+        raise UserError(f"{path}: {name} must be a table ([{name}])")
+    return table
+
+

@@ -1,0 +1,136 @@
+"""Commands on single programs: simulate, show, random, strategies."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from .. import strategies
+from ..language import format_program, random_genome
+from ..sim import DEFAULT_PARAMS, evaluate, make_trials, trace
+from .common import UserError, app, check_noise, check_positive, load_program, parse_distance
+
+
+@app.command()
+def simulate(
+    program: str = typer.Argument(..., help="Program file (.mgp) or a reference strategy name."),
+    noise: float = typer.Option(0.2, "--noise", "-w", help="Sensor noise w (variance = w·distance)."),
+    distance: str = typer.Option("2-10", "--distance", "-d", help="Start distance D or range LO-HI."),
+    pairs: int = typer.Option(15, "--pairs", "-n", help="Number of (start, goal) pairs."),
+    seed: int = typer.Option(0, "--seed", "-s", help="Seed of the pairs and the sensor noise."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
+    with_trace: bool = typer.Option(False, "--trace", help="Include every executed command."),
+    plot: Path | None = typer.Option(None, "--plot", help="Write a PNG of the paths and readings."),
+) -> None:
+    """Run a program on N seeded pairs and report each trial and the mean fitness."""
+    check_noise(noise)
+    lo_hi = parse_distance(distance)
+    check_positive("--pairs", pairs)
+    genome = load_program(program)
+    if plot is not None and plot.suffix.lower() != ".png":
+        raise UserError(f"--plot: expected a file name ending in .png, got {str(plot)!r}")
+    trials = make_trials(seed, pairs, lo_hi, noise, DEFAULT_PARAMS)
+    traced = trace(genome, trials, DEFAULT_PARAMS)
+    fitness = float(evaluate(genome, trials, DEFAULT_PARAMS).fitness[0])
+    if plot is not None:
+        from ..analysis.trajectories import plot_trials
+
+        try:
+            plot_trials(traced, str(plot), title=f"{program}: w={noise:g}, d={distance}, seed {seed}")
+        except OSError as exc:
+            raise UserError(f"--plot: cannot write {str(plot)!r} ({exc.strerror or exc})") from None
+    text = format_program(genome)
+    if as_json:
+        out = {
+            "program": text,
+            "noise": noise,
+            "distance": list(lo_hi),
+            "seed": seed,
+            "mean_fitness": fitness,
+            "trials": [_trial_json(t, with_trace) for t in traced],
+        }
+        typer.echo(json.dumps(out, indent=2))
+        return
+    _print_simulation(text, traced, fitness, noise, lo_hi, seed, with_trace, plot)
+
+
+_TRIAL_FIELDS = ("final_distance", "hits", "monitors", "readings", "monitor_cost", "energy",
+                 "steps", "moves", "fitness", "end_reason")
+
+
+def _trial_json(t, with_trace: bool) -> dict:
+    item: dict[str, object] = {"trial": t.trial, "start_distance": t.start_distance}
+    item.update({name: t.measures[name] for name in _TRIAL_FIELDS})
+    if with_trace:
+        item["events"] = t.events
+    return item
+
+
+def _print_simulation(text, traced, fitness, noise, lo_hi, seed, with_trace, plot) -> None:
+    console = Console(highlight=False)
+    console.print(text, markup=False, end="")
+    table = Table(title=f"w = {noise:g}, distance {lo_hi[0]:g}-{lo_hi[1]:g}, seed {seed}")
+    for column in ("trial", "start", "final", "hits", "reads", "energy", "steps", "end", "fitness"):
+        table.add_column(column, justify="right", no_wrap=True)
+    for t in traced:
+        m = t.measures
+        table.add_row(
+            str(t.trial), f"{t.start_distance:.2f}", f"{m['final_distance']:.2f}", str(m["hits"]),
+            str(m["readings"]), f"{m['energy']:.1f}", str(m["steps"]), m["end_reason"],
+            f"{m['fitness']:.1f}",
+        )
+    console.print(table)
+    if with_trace:
+        for t in traced:
+            console.print(f"trial {t.trial}:", markup=False)
+            for e in t.events:
+                reading = f"  -> {e['value']:.3f}" if e["op"] == "MONITOR" else ""
+                console.print(
+                    f"  {e['step']:4d} {e['segment']:<13} {e['command']:<26} "
+                    f"({e['x']:.2f}, {e['y']:.2f}) h{e['heading']}{reading}",
+                    markup=False,
+                    soft_wrap=True,
+                )
+    final = np.mean([t.measures["final_distance"] for t in traced])
+    hits = sum(t.measures["hits"] for t in traced)
+    readings = np.mean([t.measures["readings"] for t in traced])
+    console.print(
+        f"mean fitness {fitness:.2f} over {len(traced)} trials; mean final distance {final:.3f}; "
+        f"{hits} hits; {readings:.2f} readings per trial",
+        markup=False,
+        soft_wrap=True,
+    )
+    if plot is not None:
+        console.print(f"plot written to {plot}", markup=False)
+
+
+@app.command()
+def show(
+    program: str = typer.Argument(..., help="Program file (.mgp) or a reference strategy name."),
+) -> None:
+    """Print a program's canonical text."""
+    typer.echo(format_program(load_program(program)), nl=False)
+
+
+@app.command("random")
+def random_program(
+    seed: int = typer.Option(0, "--seed", "-s", help="Seed of the random genome."),
+    length: int = typer.Option(30, "--length", "-l", help="Number of commands."),
+) -> None:
+    """Print a random genome (uniform commands, operands and handler pointers) as text."""
+    check_positive("--length", length)
+    typer.echo(format_program(random_genome(np.random.default_rng(seed), length)), nl=False)
+
+
+@app.command("strategies")
+def list_strategies() -> None:
+    """List the reference strategies shipped with monitorgp."""
+    for name in strategies.names():
+        typer.echo(f"{name:<14} {strategies.description(name)}")
+
+

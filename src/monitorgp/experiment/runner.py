@@ -1,0 +1,177 @@
+"""The experiment runner: every (cell, seed) run, in resumable pieces, on any executor.
+
+A run advances in chunks that end on checkpoint generations. A chunk is a pure task —
+:func:`run_chunk` takes a run specification and a state and returns the next state, the logbook
+rows and, when the run ends, its best program and retest — so it can run in this process, in a
+local process pool or on a Dask cluster. Only this coordinating process writes the store: each
+chunk's rows and checkpoint in one transaction, each finished run's result in another. Killed at
+any moment and started again, the runner skips finished runs and continues the others from their
+checkpoints; the stored results are the same as those of an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..evolve import GAState, LogRow
+from ..language import format_program
+from .design import Experiment
+from .runs import RunSpec, advance, retest, until_next_checkpoint
+from .store import Store
+
+
+@dataclass(frozen=True)
+class ChunkResult:
+    state: bytes  # GAState.to_bytes()
+    rows: list[LogRow]
+    stop_reason: str | None
+    best_program: str | None = None
+    retest: list[dict[str, Any]] | None = None
+    seconds: float = 0.0
+
+
+def run_chunk(spec: RunSpec, state: bytes | None, generations: int) -> ChunkResult:
+    """Advance one run by ``generations`` (single-threaded: the workers are the parallelism)."""
+    started = time.perf_counter()
+    result = advance(spec, GAState.from_bytes(state) if state is not None else None, generations, threads=1)
+    finished = result.stop_reason is not None
+    best = result.state.best_genome
+    return ChunkResult(
+        state=result.state.to_bytes(),
+        rows=result.logbook,
+        stop_reason=result.stop_reason,
+        best_program=format_program(best, spec.sim.language) if finished else None,
+        retest=retest(spec, best) if finished else None,
+        seconds=time.perf_counter() - started,
+    )
+
+
+@dataclass
+class RunSlot:
+    """A run the runner is responsible for, and where it stands."""
+
+    cell: int
+    replicate: int
+    run_id: int
+    spec: RunSpec
+    state: GAState | None = None
+    best_so_far: float | None = None
+    finished: bool = False
+
+
+@dataclass
+class Progress:
+    """What the runner reports after each chunk: counts, per-cell bests, timing."""
+
+    total: int
+    done: int = 0
+    in_flight: int = 0
+    started: float = field(default_factory=time.perf_counter)
+    done_at_start: int = 0
+    cell_best: dict[int, float] = field(default_factory=dict)
+    cell_test: dict[int, float] = field(default_factory=dict)
+    seconds_per_run: list[float] = field(default_factory=list)
+
+    def eta_seconds(self, workers: int) -> float | None:
+        """Remaining runs × mean run time / workers (None until a run has finished here)."""
+        if not self.seconds_per_run:
+            return None
+        mean = sum(self.seconds_per_run) / len(self.seconds_per_run)
+        return (self.total - self.done) * mean / max(1, workers)
+
+    def note_best(self, cell: int, value: float | None) -> None:
+        if value is not None and value > self.cell_best.get(cell, float("-inf")):
+            self.cell_best[cell] = value
+
+
+def run_experiment(
+    store: Store,
+    experiment: Experiment,
+    executor,
+    checkpoint_every: int = 10,
+    on_progress: Callable[[Progress], None] | None = None,
+) -> int:
+    """Run (or finish) every run of ``experiment``; returns its id in the store."""
+    if checkpoint_every < 1:
+        raise ValueError("checkpoint_every must be at least 1")
+    runs = experiment.runs()
+    experiment_id = store.register_experiment(
+        experiment.definition(), experiment.description,
+        [(cell.index, replicate, spec.definition()) for cell, replicate, spec in runs],
+    )
+    specs = {(cell.index, replicate): spec for cell, replicate, spec in runs}
+    progress = Progress(total=len(runs))
+    queue: deque[RunSlot] = deque()
+    best_test: dict[int, tuple[float, float]] = {}
+    for cell, replicate, record in store.experiment_runs(experiment_id):
+        if record.finished:
+            progress.done += 1
+            progress.note_best(cell, record.best_fitness)
+            _note_test(best_test, progress, cell, record.best_fitness, record.test_fitness)
+            continue
+        state = store.checkpoint(record.id)
+        store.discard_after(record.id, state.generation if state is not None else -1)
+        slot = RunSlot(cell, replicate, record.id, specs[(cell, replicate)], state)
+        if state is not None:
+            progress.note_best(cell, state.best_fitness)
+        queue.append(slot)
+    progress.done_at_start = progress.done
+    in_flight: dict[Any, tuple[RunSlot, float]] = {}
+
+    def launch(slot: RunSlot) -> None:
+        state = slot.state.to_bytes() if slot.state is not None else None
+        future = executor.submit(run_chunk, slot.spec, state, until_next_checkpoint(slot.state, checkpoint_every))
+        in_flight[future] = (slot, time.perf_counter())
+
+    def report() -> None:
+        progress.in_flight = len(in_flight)
+        if on_progress is not None:
+            on_progress(progress)
+
+    run_started: dict[int, float] = {}
+    try:
+        while queue and len(in_flight) < executor.workers:
+            slot = queue.popleft()
+            run_started[slot.run_id] = time.perf_counter()
+            launch(slot)
+        report()
+        while in_flight:
+            for future in executor.wait_first(list(in_flight)):
+                slot, _ = in_flight.pop(future)
+                result: ChunkResult = future.result()
+                state = GAState.from_bytes(result.state)
+                slot.state = state
+                progress.note_best(slot.cell, state.best_fitness)
+                if result.stop_reason is None:
+                    store.save_progress(slot.run_id, result.rows, state)
+                    launch(slot)
+                    continue
+                store.finish_run(slot.run_id, result.rows, state, result.stop_reason,
+                                 result.best_program, slot.spec.test_seed, result.retest)
+                record = store.run_by_id(slot.run_id)
+                _note_test(best_test, progress, slot.cell, record.best_fitness, record.test_fitness)
+                progress.done += 1
+                progress.seconds_per_run.append(time.perf_counter() - run_started.pop(slot.run_id))
+                if queue:
+                    nxt = queue.popleft()
+                    run_started[nxt.run_id] = time.perf_counter()
+                    launch(nxt)
+            report()
+    finally:
+        for future in in_flight:
+            future.cancel()
+    return experiment_id
+
+
+def _note_test(best_test: dict[int, tuple[float, float]], progress: Progress, cell: int,
+               train: float | None, test: float | None) -> None:
+    """Keep, per cell, the test fitness of the run that is best by training fitness."""
+    if train is None or test is None:
+        return
+    if cell not in best_test or train > best_test[cell][0]:
+        best_test[cell] = (train, test)
+        progress.cell_test[cell] = test
