@@ -1,1 +1,256 @@
-"""Commands on experiments (filled in below)."""
+"""Commands on experiments: experiment, status, export, reproduce."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import typer
+from rich import box
+from rich.console import Console, Group
+from rich.live import Live
+from rich.table import Table
+from rich.text import Text
+
+from ..config import ConfigError
+from .common import UserError, app, check_positive
+
+DEFAULT_DB = Path("results.db")
+
+
+def _open_store(db: Path, create: bool = True, readonly: bool = False):
+    from ..experiment import Store, StoreError
+
+    try:
+        return Store.open(db, create=create, readonly=readonly)
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+
+
+def _resolve_experiment(spec: str):
+    from ..experiment import resolve
+
+    try:
+        return resolve(spec)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
+
+
+def _clock(seconds: float | None) -> str:
+    if seconds is None or not math.isfinite(seconds):
+        return "?"
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+def _fmt(value: float | None, digits: int = 1) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+class GridDisplay:
+    """Live view of an experiment: runs done / total, in flight, per-cell best so far, ETA."""
+
+    def __init__(self, console: Console, experiment, executor, enabled: bool) -> None:
+        self.console = console
+        self.experiment = experiment
+        self.executor = executor
+        self.enabled = enabled and console.is_terminal
+        self.live = Live(console=console, refresh_per_second=4, transient=False) if self.enabled else None
+        self.last = None
+
+    def __enter__(self):
+        if self.live is not None:
+            self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.live is not None:
+            self.live.__exit__(*exc)
+
+    def update(self, progress) -> None:
+        self.last = progress
+        if self.live is not None:
+            self.live.update(self.render(progress))
+
+    def render(self, progress) -> Group:
+        elapsed = time.perf_counter() - progress.started
+        head = Text(
+            f"{self.experiment.name}: {progress.done}/{progress.total} runs done, "
+            f"{progress.in_flight} in flight on {self.executor.workers} {self.executor.name} worker(s); "
+            f"elapsed {_clock(elapsed)}, ETA ~{_clock(progress.eta_seconds(self.executor.workers))}"
+        )
+        table = Table(title="best training fitness so far (test fitness of the cell's best, when done)",
+                      title_justify="left")
+        table.add_column("distance")
+        for w in self.experiment.noise_levels:
+            table.add_column(f"w={w:g}", justify="right")
+        cells = self.experiment.cells()
+        per_row = len(self.experiment.noise_levels)
+        for r, (lo, hi) in enumerate(self.experiment.distance_ranges):
+            row = [f"{lo:g}-{hi:g}"]
+            for cell in cells[r * per_row : (r + 1) * per_row]:
+                best = progress.cell_best.get(cell.index)
+                test = progress.cell_test.get(cell.index)
+                row.append(_fmt(best) + (f" ({_fmt(test)})" if test is not None else ""))
+            table.add_row(*row)
+        return Group(head, table)
+
+
+def print_summary(console: Console, experiment, cells) -> None:
+    from ..analysis.summary import summary_rows
+
+    console.print(f"{experiment.name}: the best run of each cell (by training fitness), retested on "
+                  f"the cell's {experiment.ga.test_pairs} test pairs; 'nothing' = doing nothing there",
+                  markup=False, soft_wrap=True)
+    table = Table(box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
+    for column in ("w", "distance", "runs", "train", "test", "nothing", "reads", "mon.cost", "%PR", "PR c"):
+        table.add_column(column, justify="right", no_wrap=True, min_width=len(column))
+    for row in summary_rows(cells):
+        done = f"{row['finished']}/{row['runs']}"
+        table.add_row(
+            f"{row['noise']:g}", f"{row['distance_lo']:g}-{row['distance_hi']:g}", done,
+            _fmt(row["train_fitness"]), _fmt(row["test_fitness"]), _fmt(row["nothing_fitness"]),
+            _fmt(row["readings"], 2), _fmt(row["monitor_cost"]),
+            _fmt(None if row["pr_share"] is None else 100 * row["pr_share"], 0), _fmt(row["pr_constant"], 2),
+        )
+    console.print(table)
+
+
+def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: str | None,
+                           listen: str, checkpoint_every: int, quiet: bool):
+    """Shared by ``experiment`` and ``reproduce``: run, then return (store, id, experiment)."""
+    from ..experiment import ExecutorError, StoreError, make_executor, run_experiment
+
+    if workers is not None:
+        check_positive("--workers", workers)
+    check_positive("--checkpoint-every", checkpoint_every)
+    experiment = _resolve_experiment(spec)
+    store = _open_store(db)
+    console = Console(stderr=True, highlight=False)
+    try:
+        executor = make_executor(workers, scheduler, listen)
+    except ExecutorError as exc:
+        store.close()
+        raise UserError(str(exc)) from None
+    try:
+        with GridDisplay(console, experiment, executor, enabled=not quiet) as display:
+            experiment_id = run_experiment(store, experiment, executor, checkpoint_every, display.update)
+    except StoreError as exc:
+        store.close()
+        raise UserError(str(exc)) from None
+    finally:
+        executor.close()
+    return store, experiment_id, experiment
+
+
+_WORKERS = typer.Option(None, "--workers", "-j", help="Local worker processes (default: all cores).")
+_SCHEDULER = typer.Option(None, "--scheduler",
+                          help="Dask scheduler address tcp://HOST:PORT, or 'local' to start a LocalCluster.")
+_LISTEN = typer.Option("127.0.0.1", "--listen", help="Interface a LocalCluster's scheduler listens on.")
+_CHECKPOINT = typer.Option(10, "--checkpoint-every", help="Generations between checkpoints.")
+
+
+@app.command()
+def experiment(
+    spec: str = typer.Argument(..., help="A preset (paper, quick) or an experiment file (.toml)."),
+    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    workers: int | None = _WORKERS,
+    scheduler: str | None = _SCHEDULER,
+    listen: str = _LISTEN,
+    checkpoint_every: int = _CHECKPOINT,
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No live display."),
+) -> None:
+    """Run every (cell, seed) of an experiment; resumes, skipping finished runs."""
+    from ..analysis.summary import summarize
+
+    store, experiment_id, design = run_experiment_command(spec, db, workers, scheduler, listen,
+                                                          checkpoint_every, quiet)
+    with store:
+        print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
+
+
+@app.command()
+def reproduce(
+    quick: bool = typer.Option(False, "--quick", help="The small 'quick' preset instead of 'paper'."),
+    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    workers: int | None = _WORKERS,
+    scheduler: str | None = _SCHEDULER,
+    listen: str = _LISTEN,
+    checkpoint_every: int = _CHECKPOINT,
+) -> None:
+    """Reproduce the study: run the paper's grid (or --quick), then summarise every cell."""
+    from ..analysis.summary import summarize
+
+    store, experiment_id, design = run_experiment_command("quick" if quick else "paper", db, workers,
+                                                          scheduler, listen, checkpoint_every, False)
+    with store:
+        print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
+
+
+@app.command()
+def status(
+    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    name: str | None = typer.Option(None, "--experiment", help="Only this experiment."),
+) -> None:
+    """What is done, running and left, per experiment and cell."""
+    from ..analysis.summary import summarize
+    from ..experiment import StoreError, experiment_from_definition
+
+    console = Console(highlight=False)
+    with _open_store(db, create=False, readonly=True) as store:
+        found = store.experiments()
+        if name is not None:
+            found = [e for e in found if e["name"] == name]
+            if not found:
+                raise UserError(f"{db}: no experiment named {name!r}")
+        standalone = len(store.runs()) - len({r.id for e in store.experiments()
+                                              for _, _, r in store.experiment_runs(e["id"])})
+        if not found:
+            console.print(f"{db}: no experiments; {len(store.runs())} stand-alone run(s)", markup=False)
+            return
+        for entry in found:
+            try:
+                design = experiment_from_definition(entry["definition"], entry["description"])
+            except ConfigError as exc:
+                raise UserError(f"{db}: experiment {entry['name']!r}: {exc}") from None
+            try:
+                cells = summarize(store, entry["id"], design)
+            except StoreError as exc:
+                raise UserError(str(exc)) from None
+            done = sum(c.finished for c in cells)
+            running = sum(c.started for c in cells)
+            total = sum(c.runs for c in cells)
+            console.print(
+                f"experiment {design.name}: {done} of {total} runs finished, {running} started and "
+                f"unfinished (resume with `monitorgp experiment`), {total - done - running} not started",
+                markup=False, soft_wrap=True,
+            )
+            print_summary(console, design, cells)
+        if standalone > 0 and name is None:
+            console.print(f"and {standalone} stand-alone run(s) from `monitorgp evolve`", markup=False)
+
+
+@app.command()
+def export(
+    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    fmt: str = typer.Option("csv", "--format", help="csv or parquet."),
+    out: Path = typer.Option(..., "--out", help="Directory to write runs, logbooks, retests, cells."),
+) -> None:
+    """Export runs, logbooks, retests and per-cell summaries as CSV or Parquet tables."""
+    from ..analysis.export import export_tables
+
+    if fmt not in ("csv", "parquet"):
+        raise UserError(f"--format: expected csv or parquet, got {fmt!r}")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out: {out} exists and is not a directory")
+    with _open_store(db, create=False, readonly=True) as store:
+        try:
+            written = export_tables(store, out, fmt)
+        except OSError as exc:
+            raise UserError(f"--out: cannot write to {out} ({exc.strerror or exc})") from None
+    console = Console(highlight=False)
+    for path, rows in written:
+        console.print(f"{path}: {rows} rows", markup=False)

@@ -1,6 +1,14 @@
 """Experiments: grids of conditions × seeds, resumable runs, the results store, executors."""
 
-from .design import Cell, Experiment, experiment_from_definition, load_experiment, load_preset, preset_names, resolve
+from .design import (
+    Cell,
+    Experiment,
+    experiment_from_definition,
+    load_experiment,
+    load_preset,
+    preset_names,
+    resolve,
+)
 from .executors import DaskExecutor, ExecutorError, ProcessExecutor, SerialExecutor, make_executor
 from .runner import Progress, run_chunk, run_experiment
 from .runs import RunSpec, advance, retest, run_stored
