@@ -122,19 +122,26 @@ def print_summary(console: Console, experiment, cells) -> None:
 def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: str | None,
                            listen: str, checkpoint_every: int, quiet: bool):
     """Shared by ``experiment`` and ``reproduce``: run, then return (store, id, experiment)."""
-    from ..experiment import ExecutorError, StoreError, make_executor, run_experiment
+    from ..experiment import ExecutorError, Store, StoreError, make_executor, run_experiment
 
     if workers is not None:
         check_positive("--workers", workers)
     check_positive("--checkpoint-every", checkpoint_every)
     experiment = _resolve_experiment(spec)
-    store = _open_store(db)
-    console = Console(stderr=True, highlight=False)
+    try:
+        Store.check(db)  # refuse a bad store before starting workers; writes nothing
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
     try:
         executor = make_executor(workers, scheduler, listen)
     except ExecutorError as exc:
-        store.close()
         raise UserError(str(exc)) from None
+    try:
+        store = _open_store(db)
+    except UserError:
+        executor.close()
+        raise
+    console = Console(stderr=True, highlight=False)
     try:
         with GridDisplay(console, experiment, executor, enabled=not quiet) as display:
             experiment_id = run_experiment(store, experiment, executor, checkpoint_every, display.update)

@@ -6,6 +6,7 @@ from .design import (
     experiment_from_definition,
     load_experiment,
     load_preset,
+    parse_experiment,
     preset_names,
     resolve,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "load_experiment",
     "load_preset",
     "make_executor",
+    "parse_experiment",
     "preset_names",
     "resolve",
     "retest",

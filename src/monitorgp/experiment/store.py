@@ -179,8 +179,9 @@ class Store:
 
     # ------------------------------------------------------------------ opening
 
-    @classmethod
-    def open(cls, path: str | os.PathLike[str], create: bool = True, readonly: bool = False) -> Store:
+    @staticmethod
+    def check(path: str | os.PathLike[str], create: bool = True, readonly: bool = False) -> str:
+        """What :meth:`open` would find ('new' or 'ours'), or its StoreError; writes nothing."""
         path = Path(path)
         kind = inspect(path)
         if kind == "new":
@@ -193,6 +194,12 @@ class Store:
                 raise StoreError(f"{path}: cannot create a database in {parent} (read-only)")
         elif not readonly and not (os.access(path, os.W_OK) and os.access(path.parent if str(path.parent) else ".", os.W_OK)):
             raise StoreError(f"{path}: the results database is read-only")
+        return kind
+
+    @classmethod
+    def open(cls, path: str | os.PathLike[str], create: bool = True, readonly: bool = False) -> Store:
+        path = Path(path)
+        kind = cls.check(path, create, readonly)
         uri = f"file:{path}?mode=ro" if readonly else f"file:{path}?mode=rwc"
         try:
             conn = sqlite3.connect(uri, uri=True, timeout=10, isolation_level=None)
