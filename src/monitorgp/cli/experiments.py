@@ -183,18 +183,24 @@ def experiment(
 def reproduce(
     quick: bool = typer.Option(False, "--quick", help="The small 'quick' preset instead of 'paper'."),
     db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    out: Path = typer.Option(Path("report"), "--out", help="Directory for the report."),
     workers: int | None = _WORKERS,
     scheduler: str | None = _SCHEDULER,
     listen: str = _LISTEN,
     checkpoint_every: int = _CHECKPOINT,
 ) -> None:
-    """Reproduce the study: run the paper's grid (or --quick), then summarise every cell."""
+    """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report."""
     from ..analysis.summary import summarize
+    from .analysis import write_study_report
 
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out: {out} exists and is not a directory")
     store, experiment_id, design = run_experiment_command("quick" if quick else "paper", db, workers,
                                                           scheduler, listen, checkpoint_every, False)
     with store:
         print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
+        path = write_study_report(store, design.name, out)
+    typer.echo(f"report written to {path} (figures and summary.md beside it)")
 
 
 @app.command()

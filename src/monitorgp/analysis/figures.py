@@ -1,0 +1,89 @@
+"""Figures of a study: measures by cell (the paper's Figures 3–5), logbooks and trajectories."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .trajectories import plot_trials  # noqa: E402
+
+DPI = 100
+
+
+def _range_label(distance: tuple[float, float]) -> str:
+    return f"{distance[0]:g}–{distance[1]:g}"
+
+
+def measure_by_cell(runs: Sequence[dict[str, Any]], key: str, ylabel: str, title: str, path: Path,
+                    scale: float = 1.0) -> Path:
+    """Mean (± standard error over runs) of ``key`` against w, one line per distance range.
+
+    The noise levels are spaced evenly (they are categories of the design, 0 and 0.2 included).
+    """
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    levels = sorted({r["noise"] for r in runs})
+    position = {w: i for i, w in enumerate(levels)}
+    for distance in sorted({tuple(r["distance"]) for r in runs}):
+        means, errors, xs = [], [], []
+        for w in levels:
+            values = [r[key] * scale for r in runs
+                      if r["noise"] == w and tuple(r["distance"]) == distance and r.get(key) is not None
+                      and np.isfinite(r[key])]
+            if values:
+                xs.append(position[w])
+                means.append(float(np.mean(values)))
+                errors.append(float(np.std(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else 0.0)
+        if xs:
+            ax.errorbar(xs, means, yerr=errors, marker="o", capsize=3, label=f"distance {_range_label(distance)}")
+    ax.set_xlabel("sensor noise w")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.set_xticks(range(len(levels)), [f"{w:g}" for w in levels])
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def logbooks(curves: dict[int, list[list[float]]], cells: Sequence[Any], noise_levels: Sequence[float],
+             ranges: Sequence[tuple[float, float]], path: Path) -> Path:
+    """Best training fitness so far over generations, every run, one panel per cell."""
+    rows, cols = len(ranges), len(noise_levels)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols, 2.0 * rows + 0.6), squeeze=False,
+                             sharex=True)
+    for cell in cells:
+        r, c = divmod(cell.index, cols)
+        ax = axes[r][c]
+        for curve in curves.get(cell.index, []):
+            ax.plot(range(len(curve)), curve, lw=0.8, alpha=0.8)
+        ax.set_title(cell.condition.label(), fontsize=8)
+        ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+        low, high = ax.get_ylim()
+        if high - low < 10:  # a flat run (doing nothing) should look flat, not like noise
+            middle = (low + high) / 2
+            ax.set_ylim(middle - 5, middle + 5)
+        ax.tick_params(labelsize=6)
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("generation", fontsize=7)
+    for row in axes:
+        row[0].set_ylabel("best fitness", fontsize=7)
+    fig.suptitle("Training fitness of the best program so far, every run", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def trajectories(traces, title: str, path: Path, params) -> Path:
+    plot_trials(traces, str(path), title=title, params=params, max_trials=3)
+    return path

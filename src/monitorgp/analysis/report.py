@@ -1,0 +1,291 @@
+"""The study report: one self-contained HTML page, its figures as PNG, and a Markdown summary.
+
+Every piece of text shown in the page goes through ``html.escape``; images are embedded as data
+URIs so the page can be opened, mailed or archived alone.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from ..experiment import Experiment, Store, StoreError
+from ..language import parse_program
+from ..sim import TEST_STREAM, trace
+from . import figures, paper
+from .stats import Anova, Hypothesis, hypotheses, two_way_anova
+from .strategy import StrategyReading, read_strategy
+from .summary import CellSummary, summarize
+
+
+@dataclass
+class StudyAnalysis:
+    experiment: Experiment
+    cells: list[CellSummary]
+    strategies: dict[int, StrategyReading]  # cell index → reading of the cell's best program
+    runs: list[dict[str, Any]]  # every finished run: its condition, fitness, strategy, measures
+    curves: dict[int, list[list[float]]]  # cell index → best-so-far curve of each run
+    anova: Anova | None
+    anova_note: str
+    hypotheses: list[Hypothesis]
+    traces: dict[int, list] = field(default_factory=dict)  # cell index → traces of its best on 3 pairs
+
+    @property
+    def missing(self) -> list[CellSummary]:
+        return [c for c in self.cells if c.finished == 0]
+
+    @property
+    def incomplete(self) -> list[CellSummary]:
+        return [c for c in self.cells if 0 < c.finished < c.runs]
+
+
+def analyse_study(store: Store, experiment_id: int, experiment: Experiment) -> StudyAnalysis:
+    """Read, classify and test everything the report shows. Raises StoreError if nothing is done."""
+    cells = summarize(store, experiment_id, experiment)
+    finished = sum(c.finished for c in cells)
+    if finished == 0:
+        total = sum(c.runs for c in cells)
+        raise StoreError(f"{store.path}: experiment {experiment.name!r} has no finished run yet (0 of {total}); "
+                         f"run `monitorgp experiment` first")
+    by_index = {cell.index: cell for cell in experiment.cells()}
+    test_trials = {
+        c.index: by_index[c.index].condition.trials(experiment.test_seed(by_index[c.index]), experiment.ga.test_pairs,
+                                                    experiment.sim, stream=TEST_STREAM)
+        for c in cells if c.finished
+    }
+    runs: list[dict[str, Any]] = []
+    curves: dict[int, list[list[float]]] = {}
+    strategies: dict[int, StrategyReading] = {}
+    traces: dict[int, list] = {}
+    best_ids = {c.best_run_id: c.index for c in cells if c.best_run_id is not None}
+    for cell_index, _replicate, record in store.experiment_runs(experiment_id):
+        if not record.finished:
+            continue
+        genome = parse_program(record.best_program, source=f"run {record.id}")
+        trials = test_trials[cell_index]
+        traced = trace(genome, trials, experiment.sim)
+        reading = read_strategy(genome, trials, experiment.sim, traced)
+        if record.id in best_ids:
+            strategies[cell_index] = reading
+            traces[cell_index] = traced[:3]
+        condition = by_index[cell_index].condition
+        runs.append({
+            "run_id": record.id, "cell": cell_index, "noise": condition.noise, "distance": condition.distance,
+            "train_fitness": record.best_fitness, "test_fitness": record.test_fitness,
+            "families": reading.families, "strategy": reading.text,
+            "monitor_cost": reading.measures["monitor_cost"], "pr_share": reading.measures["pr_share"],
+            "pr_constant": reading.measures["pr_constant"], "readings": reading.measures["readings"],
+        })
+        curves.setdefault(cell_index, []).append([row.best_so_far for row in store.logbook(record.id)])
+    frame = pd.DataFrame({"fitness": [r["test_fitness"] for r in runs],
+                          "noise": [r["noise"] for r in runs],
+                          "distance": [sum(r["distance"]) / 2 for r in runs]})
+    try:
+        anova, note = two_way_anova(frame), ""
+    except ValueError as exc:
+        anova, note = None, str(exc)
+    return StudyAnalysis(experiment, cells, strategies, runs, curves, anova, note, hypotheses(runs), traces)
+
+
+# ----------------------------------------------------------------------------- output
+
+
+def _num(value: float | None, digits: int = 1) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    return f"{value:.{digits}f}"
+
+
+def _p(value: float | None) -> str:
+    if value is None:
+        return "–"
+    return "< .0001" if value < 1e-4 else f"{value:.4f}"
+
+
+def write_figures(study: StudyAnalysis, out: Path) -> dict[str, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    e = study.experiment
+    made = {
+        "monitor_cost": figures.measure_by_cell(study.runs, "monitor_cost", "monitoring cost per trial",
+                                                "Monitoring cost by cell (mean ± s.e. over runs)", out / "monitoring_cost.png"),
+        "pr_share": figures.measure_by_cell(study.runs, "pr_share", "% of distance under PR",
+                                            "Distance travelled under proportional reduction", out / "pr_share.png", 100.0),
+        "fitness": figures.measure_by_cell(study.runs, "test_fitness", "test fitness",
+                                           "Cell means of test fitness (interaction plot)", out / "fitness_interaction.png"),
+        "logbooks": figures.logbooks(study.curves, e.cells(), e.noise_levels, e.distance_ranges, out / "logbooks.png"),
+    }
+    for cell in study.cells:
+        if cell.index in study.traces:
+            made[f"trajectories_{cell.index}"] = figures.trajectories(
+                study.traces[cell.index], f"best program of {cell.condition.label()} on 3 test pairs",
+                out / f"trajectories_cell{cell.index:02d}.png", e.sim)
+    return made
+
+
+def _table1(study: StudyAnalysis) -> tuple[list[str], list[list[tuple[str, str]]]]:
+    """Header and rows of the strategy table: (ours, paper's) per cell."""
+    e = study.experiment
+    header = ["distance"] + [f"w = {w:g}" for w in e.noise_levels]
+    rows = []
+    per_row = len(e.noise_levels)
+    for r, distance in enumerate(e.distance_ranges):
+        row = [(f"{distance[0]:g}–{distance[1]:g}", "")]
+        for cell in study.cells[r * per_row:(r + 1) * per_row]:
+            reading = study.strategies.get(cell.index)
+            ours = "not run yet" if reading is None else reading.text
+            if reading is not None and cell.finished < cell.runs:
+                ours += f" ({cell.finished}/{cell.runs} runs)"
+            row.append((ours, paper.TABLE_1.get((cell.condition.noise, cell.condition.distance), "")))
+        rows.append(row)
+    return header, rows
+
+
+def _status_text(study: StudyAnalysis) -> str:
+    done = sum(c.finished for c in study.cells)
+    total = sum(c.runs for c in study.cells)
+    text = f"{done} of {total} runs finished."
+    if study.missing:
+        text += " Cells with no finished run (shown as missing): " + ", ".join(c.condition.label() for c in study.missing) + "."
+    if study.incomplete:
+        text += " Cells still running (their figures use the runs done so far): " + ", ".join(
+            f"{c.condition.label()} ({c.finished}/{c.runs})" for c in study.incomplete) + "."
+    return text
+
+
+def _measure_rows(study: StudyAnalysis) -> list[list[str]]:
+    rows = []
+    for c in study.cells:
+        m = c.measures
+        reading = study.strategies.get(c.index)
+        rows.append([c.condition.label(), f"{c.finished}/{c.runs}", _num(c.train_fitness), _num(c.test_fitness),
+                     _num(c.nothing_fitness), _num(m.get("readings"), 2), _num(m.get("monitor_cost")),
+                     _num(None if not m else 100 * m["pr_share"], 0), _num(m.get("pr_constant"), 2),
+                     "–" if reading is None else reading.text])
+    return rows
+
+
+MEASURE_HEADER = ["cell", "runs", "train", "test", "nothing", "readings", "monitoring cost", "% under PR",
+                  "PR constant", "strategy"]
+
+
+def write_markdown(study: StudyAnalysis, path: Path) -> Path:
+    e = study.experiment
+    lines = [f"# {e.name}: results", "", e.description or "", "", _status_text(study), ""]
+    header, rows = _table1(study)
+    lines += ["## Strategy of each cell's best program (ours / paper's Table 1)", "",
+              "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in rows:
+        cells = [row[0][0]] + [f"{ours} / {theirs}" if theirs else ours for ours, theirs in row[1:]]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "## Measures of each cell's best program on its test pairs", "",
+              "| " + " | ".join(MEASURE_HEADER) + " |", "|" + "---|" * len(MEASURE_HEADER)]
+    lines += ["| " + " | ".join(r) + " |" for r in _measure_rows(study)]
+    lines += ["", "## Two-way ANOVA of test fitness (every run's best program)", ""]
+    if study.anova is None:
+        lines.append(f"Not computed: {study.anova_note}.")
+    else:
+        lines += ["| effect | df | F | p | η² | partial η² |", "|---|---|---|---|---|---|"]
+        for row in study.anova.rows:
+            lines.append(f"| {row.effect} | {row.df:.0f} | {_num(row.F, 2)} | {_p(row.p)} | {_num(row.eta_sq, 3)} | "
+                         f"{_num(row.partial_eta_sq, 3)} |")
+        lines += ["", study.anova.reading, "", f"The paper: {paper.ANOVA}."]
+    lines += ["", "## Hypotheses", ""]
+    for h in study.hypotheses:
+        lines.append(f"{h.number}. **{h.statement}** — {h.verdict}. {h.evidence} (The paper: {h.paper}.)")
+    lines += ["", "## Figures", ""]
+    for name in ("monitoring_cost.png", "pr_share.png", "fitness_interaction.png", "logbooks.png"):
+        lines.append(f"![{name}]({name})")
+    lines.append("")
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+def _img(path: Path, alt: str) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(alt)}"><figcaption>{html.escape(alt)}</figcaption></figure>'
+
+
+def _html_table(header: list[str], rows: list[list[str]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+STYLE = """
+body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em; color: #222; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.3em 0.6em; text-align: left; vertical-align: top; }
+th { background: #f2f2f2; }
+td .paper { color: #666; font-style: italic; display: block; }
+pre { background: #f7f7f7; padding: 0.6em; font-size: 0.85em; overflow-x: auto; }
+figure { margin: 1em 0; } img { max-width: 100%; } figcaption { font-size: 0.85em; color: #555; }
+.missing { color: #a00; } .cells { display: grid; grid-template-columns: repeat(auto-fill, minmax(330px, 1fr)); gap: 1em; }
+"""
+
+
+def write_html(study: StudyAnalysis, path: Path, made: dict[str, Path]) -> Path:
+    e = study.experiment
+    esc = html.escape
+    parts = [f"<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{esc(e.name)} — monitorgp report</title>",
+             f"<style>{STYLE}</style></head><body>",
+             f"<h1>{esc(e.name)}: monitoring strategies learned by genetic programming</h1>",
+             f"<p>{esc(e.description)}</p>",
+             f"<p class=\"{'missing' if study.missing or study.incomplete else ''}\">{esc(_status_text(study))}</p>"]
+    header, rows = _table1(study)
+    parts.append("<h2>Strategy of each cell's best program</h2><p>Ours (the run with the best training fitness, read by "
+                 "the strategy reader), and in italics the paper's Table 1 entry.</p>")
+    head = "".join(f"<th>{esc(h)}</th>" for h in header)
+    body = ""
+    for row in rows:
+        body += f"<tr><th>{esc(row[0][0])}</th>" + "".join(
+            f"<td>{esc(ours)}" + (f"<span class=\"paper\">{esc(theirs)}</span>" if theirs else "") + "</td>"
+            for ours, theirs in row[1:]) + "</tr>"
+    parts.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
+    parts.append("<h2>Measures</h2><p>Each cell's best program on the cell's test pairs; <em>nothing</em> is the fitness "
+                 "of doing nothing on the same pairs.</p>")
+    parts.append(_html_table(MEASURE_HEADER, _measure_rows(study)))
+    parts.append("<h2>Two-way ANOVA of test fitness</h2>")
+    if study.anova is None:
+        parts.append(f"<p class=\"missing\">Not computed: {esc(study.anova_note)}.</p>")
+    else:
+        parts.append(_html_table(["effect", "df", "sum of squares", "F", "p", "η²", "partial η²"], [
+            [r.effect, f"{r.df:.0f}", _num(r.sum_sq, 0), _num(r.F, 2), _p(r.p), _num(r.eta_sq, 3), _num(r.partial_eta_sq, 3)]
+            for r in study.anova.rows]))
+        parts.append(f"<p>{esc(study.anova.reading)}</p><p>The paper: {esc(paper.ANOVA)}.</p>")
+    parts.append("<h2>Hypotheses</h2><ol>")
+    for h in study.hypotheses:
+        parts.append(f"<li><strong>{esc(h.statement)}</strong> — {esc(h.verdict)}. {esc(h.evidence)} "
+                     f"<em>The paper: {esc(h.paper)}.</em></li>")
+    parts.append("</ol><h2>Figures</h2>")
+    for key, alt in (("monitor_cost", "Monitoring cost by cell"), ("pr_share", "% of distance under PR by cell"),
+                     ("fitness", "Cell means of test fitness: noise × distance"), ("logbooks", "Fitness over generations")):
+        parts.append(_img(made[key], alt))
+    parts.append("<h2>Each cell's best program</h2><div class=\"cells\">")
+    for cell in study.cells:
+        reading = study.strategies.get(cell.index)
+        parts.append(f"<section><h3>{esc(cell.condition.label())}</h3>")
+        if reading is None:
+            parts.append("<p class=\"missing\">No finished run yet.</p></section>")
+            continue
+        parts.append(f"<p>{esc(reading.text)}; test fitness {esc(_num(cell.test_fitness))} "
+                     f"(seed {esc(str(cell.best_seed))}). Effective program:</p><pre>{esc(reading.effective_program)}</pre>")
+        key = f"trajectories_{cell.index}"
+        if key in made:
+            parts.append(_img(made[key], f"{cell.condition.label()}: trajectories on 3 test pairs"))
+        parts.append("</section>")
+    parts.append("</div></body></html>")
+    path.write_text("".join(parts), encoding="utf-8")
+    return path
+
+
+def write_report(study: StudyAnalysis, out: Path) -> dict[str, Path]:
+    """Write report.html, summary.md and every figure to ``out``; returns the paths."""
+    made = write_figures(study, out)
+    return {"html": write_html(study, out / "report.html", made), "markdown": write_markdown(study, out / "summary.md"),
+            **made}

@@ -1,0 +1,101 @@
+"""Commands that read strategies and write reports: analyze, report."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from ..sim import TEST_STREAM, Condition
+from .common import UserError, app, check_noise, check_positive, load_program, parse_distance
+from .experiments import DEFAULT_DB, _open_store
+
+
+@app.command()
+def analyze(
+    program: str = typer.Argument(..., help="Program file (.mgp) or a reference strategy name."),
+    noise: float = typer.Option(0.2, "--noise", "-w", help="Sensor noise w of the trials."),
+    distance: str = typer.Option("2-10", "--distance", "-d", help="Start distance range LO-HI."),
+    pairs: int = typer.Option(100, "--pairs", "-n", help="Trials to read the strategy from."),
+    seed: int = typer.Option(0, "--seed", "-s", help="Seed of the (test-stream) trials."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Read a program's strategy: labels with constants and confidence, effective program, measures."""
+    from ..analysis.program import describe
+    from ..analysis.strategy import read_strategy
+
+    check_noise(noise)
+    condition = Condition(noise, parse_distance(distance))
+    check_positive("--pairs", pairs)
+    genome = load_program(program)
+    reading = read_strategy(genome, condition.trials(seed, pairs, stream=TEST_STREAM))
+    analysis = describe(genome)
+    if as_json:
+        out = reading.as_dict() | {
+            "program": analysis.original, "noise": noise, "distance": list(condition.distance),
+            "pairs": pairs, "seed": seed, "removed_commands": analysis.removed,
+            "moves": [{"index": m.index, "segment": str(m.segment), "kind": m.kind} for m in analysis.moves],
+        }
+        typer.echo(json.dumps(_finite(out), indent=2))
+        return
+    console = Console(highlight=False)
+    say = lambda text: console.print(text, markup=False, soft_wrap=True)  # noqa: E731
+    say(f"strategy: {reading.text}   ({condition.label()}, {pairs} trials)")
+    for label in reading.labels:
+        constants = ", ".join(f"{k} = {v:g}" for k, v in label.constants.items())
+        say(f"  {label.text:<24} confidence {label.confidence:.2f}" + (f"   ({constants})" if constants else ""))
+    say(f"effective program ({analysis.removed} of {genome.length} commands removed, {analysis.level}):")
+    say(analysis.effective.rstrip())
+    kinds = {}
+    for m in analysis.moves:
+        kinds[m.kind] = kinds.get(m.kind, 0) + 1
+    say("moves: " + (", ".join(f"{n} {k}" for k, n in kinds.items()) or "none"))
+    m = reading.measures
+    pr_constant = "–" if math.isnan(m["pr_constant"]) else f"{m['pr_constant']:.2f}"
+    say(f"measures: fitness {m['fitness']:.1f}, readings {m['readings']:.2f}, monitoring cost {m['monitor_cost']:.1f}, "
+        f"{100 * m['pr_share']:.0f}% of the distance under PR, PR constant {pr_constant}, hits {m['hits']:.2f}")
+
+
+def _finite(value):
+    """JSON has no NaN: undefined measures (a PR constant without PR moves) become null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+def write_study_report(store, name: str | None, out: Path) -> Path:
+    """Analyse an experiment in ``store`` and write its report to ``out``; returns the HTML path."""
+    from ..analysis.report import analyse_study, write_report
+    from ..analysis.summary import select_experiment
+    from ..experiment import StoreError
+
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out: {out} exists and is not a directory")
+    try:
+        experiment_id, design = select_experiment(store, name)
+        study = analyse_study(store, experiment_id, design)
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+    try:
+        return write_report(study, out)["html"]
+    except OSError as exc:
+        raise UserError(f"--out: cannot write to {out} ({exc.strerror or exc})") from None
+
+
+@app.command()
+def report(
+    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    out: Path = typer.Option(Path("report"), "--out", help="Directory for report.html, summary.md, figures."),
+    name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
+) -> None:
+    """Write the study report: an HTML page, its figures as PNG and a Markdown summary."""
+    with _open_store(db, create=False, readonly=True) as store:
+        path = write_study_report(store, name, out)
+    typer.echo(f"report written to {path} (figures and summary.md beside it)")
