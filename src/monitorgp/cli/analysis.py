@@ -10,18 +10,29 @@ import typer
 from rich.console import Console
 
 from ..sim import TEST_STREAM, Condition
-from .common import UserError, app, check_noise, check_positive, load_program, parse_distance
+from .common import (
+    DISTANCE_OPTION,
+    JSON_OPTION,
+    NOISE_OPTION,
+    PROGRAM_ARGUMENT,
+    UserError,
+    app,
+    check_noise,
+    check_positive,
+    load_program,
+    parse_distance,
+)
 from .experiments import DEFAULT_DB, _open_store
 
 
 @app.command()
 def analyze(
-    program: str = typer.Argument(..., help="Program file (.mgp) or a reference strategy name."),
-    noise: float = typer.Option(0.2, "--noise", "-w", help="Sensor noise w of the trials."),
-    distance: str = typer.Option("2-10", "--distance", "-d", help="Start distance range LO-HI."),
+    program: str = PROGRAM_ARGUMENT,
+    noise: float = NOISE_OPTION,
+    distance: str = DISTANCE_OPTION,
     pairs: int = typer.Option(100, "--pairs", "-n", help="Trials to read the strategy from."),
     seed: int = typer.Option(0, "--seed", "-s", help="Seed of the (test-stream) trials."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    as_json: bool = JSON_OPTION,
 ) -> None:
     """Read a program's strategy: labels with constants and confidence, effective program, measures."""
     from ..analysis.program import describe

@@ -23,6 +23,13 @@ app = typer.Typer(
 )
 
 
+# Options that several commands share.
+PROGRAM_ARGUMENT = typer.Argument(..., help="Program file (.mgp) or a reference strategy name.")
+NOISE_OPTION = typer.Option(0.2, "--noise", "-w", help="Sensor noise w (variance = w·distance).")
+DISTANCE_OPTION = typer.Option("2-10", "--distance", "-d", help="Start distance D or range LO-HI.")
+JSON_OPTION = typer.Option(False, "--json", help="Print one JSON object.")
+
+
 class UserError(Exception):
     """A mistake in the user's input: reported in one line, exit status 2."""
 

@@ -13,17 +13,28 @@ from rich.table import Table
 from .. import strategies
 from ..language import format_program, random_genome
 from ..sim import DEFAULT_PARAMS, evaluate, make_trials, trace
-from .common import UserError, app, check_noise, check_positive, load_program, parse_distance
+from .common import (
+    DISTANCE_OPTION,
+    JSON_OPTION,
+    NOISE_OPTION,
+    PROGRAM_ARGUMENT,
+    UserError,
+    app,
+    check_noise,
+    check_positive,
+    load_program,
+    parse_distance,
+)
 
 
 @app.command()
 def simulate(
-    program: str = typer.Argument(..., help="Program file (.mgp) or a reference strategy name."),
-    noise: float = typer.Option(0.2, "--noise", "-w", help="Sensor noise w (variance = w·distance)."),
-    distance: str = typer.Option("2-10", "--distance", "-d", help="Start distance D or range LO-HI."),
+    program: str = PROGRAM_ARGUMENT,
+    noise: float = NOISE_OPTION,
+    distance: str = DISTANCE_OPTION,
     pairs: int = typer.Option(15, "--pairs", "-n", help="Number of (start, goal) pairs."),
     seed: int = typer.Option(0, "--seed", "-s", help="Seed of the pairs and the sensor noise."),
-    as_json: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
+    as_json: bool = JSON_OPTION,
     with_trace: bool = typer.Option(False, "--trace", help="Include every executed command."),
     plot: Path | None = typer.Option(None, "--plot", help="Write a PNG of the paths and readings."),
 ) -> None:
@@ -111,7 +122,7 @@ def _print_simulation(text, traced, fitness, noise, lo_hi, seed, with_trace, plo
 
 @app.command()
 def show(
-    program: str = typer.Argument(..., help="Program file (.mgp) or a reference strategy name."),
+    program: str = PROGRAM_ARGUMENT,
 ) -> None:
     """Print a program's canonical text."""
     typer.echo(format_program(load_program(program)), nl=False)
