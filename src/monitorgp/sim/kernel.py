@@ -124,6 +124,46 @@ def ray_entry(x, y, dx, dy, half):
 
 
 @njit(cache=True)
+def move_point(x, y, heading, step_length, half):
+    """One MOVE from (x, y): the new position and the distance actually moved.
+
+    A move that would enter the obstacle stops where it touches it; pressing on while touching
+    moves nothing.
+    """
+    dx = HEADING_DX[heading]
+    dy = HEADING_DY[heading]
+    moved = step_length
+    if max(abs(x), abs(y)) <= half + step_length + EPS:  # only then can the step touch it
+        entry = ray_entry(x, y, dx, dy, half)
+        if entry < step_length:
+            moved = entry
+    return x + dx * moved, y + dy * moved, moved
+
+
+@njit(cache=True)
+def touching(x, y, half):
+    """Whether the robot touches the obstacle (it is never inside, so: on its boundary)."""
+    return max(abs(x), abs(y)) <= half + EPS
+
+
+@njit(cache=True)
+def near_goal(x, y, goal_x, goal_y, radius):
+    return math.sqrt((x - goal_x) ** 2 + (y - goal_y) ** 2) <= radius + EPS
+
+
+@njit(cache=True)
+def range_reading(x, y, heading, half, sensor_range, noise, normal):
+    """The range sensor: true distance t along the heading plus Normal(0, noise·t), clamped at 0;
+    exactly the sensor range when the obstacle is not within it. ``normal`` is a standard normal.
+    """
+    true_distance = ray_entry(x, y, HEADING_DX[heading], HEADING_DY[heading], half)
+    if true_distance > sensor_range:
+        return sensor_range
+    reading = true_distance + math.sqrt(noise * true_distance) * normal
+    return reading if reading > 0.0 else 0.0
+
+
+@njit(cache=True)
 def _record(trace, n, step, segment, pc, op, value, x, y, heading, energy, hits):
     if n < trace.shape[0]:
         row = trace[n]
@@ -175,7 +215,6 @@ def run_trial(
     budget = int(kp[K_BUDGET])
     loop_cap = int(kp[K_LOOP_CAP])
     tracing = trace.shape[0] > 0
-    near = half + step_length + EPS  # beyond this Chebyshev distance no MOVE can touch
 
     x = start_x
     y = start_y
@@ -248,15 +287,7 @@ def run_trial(
             here = pc
             pc += 1
             if op == MOVE:
-                dx = HEADING_DX[heading]
-                dy = HEADING_DY[heading]
-                moved = step_length
-                if max(abs(x), abs(y)) <= near:
-                    entry = ray_entry(x, y, dx, dy, half)
-                    if entry < step_length:
-                        moved = entry
-                x += dx * moved
-                y += dy * moved
+                x, y, moved = move_point(x, y, heading, step_length, half)
                 energy += kp[K_COST_MOVE]
                 moves += 1
                 travelled += moved
@@ -264,18 +295,14 @@ def run_trial(
                     pr_travelled += moved
                     pr_units += unit_pending
                     unit_pending = 0.0
-                now_contact = max(abs(x), abs(y)) <= half + EPS
+                now_contact = touching(x, y, half)
                 if now_contact and not contact:
                     hits += 1
                 if now_contact != contact:
                     contact = now_contact
                     eva[1] = 1.0 if contact else 0.0
                     pending |= 2 & enabled
-                reached = 0.0
-                if contact:
-                    gap = math.sqrt((x - goal_x) ** 2 + (y - goal_y) ** 2)
-                    if gap <= kp[K_GOAL_RADIUS] + EPS:
-                        reached = 1.0
+                reached = 1.0 if contact and near_goal(x, y, goal_x, goal_y, kp[K_GOAL_RADIUS]) else 0.0
                 if reached != eva[0]:
                     eva[0] = reached
                     pending |= 1 & enabled
@@ -293,13 +320,7 @@ def run_trial(
                 monitor_energy += kp[K_COST_MONITOR]
                 monitors += 1
                 if a == 3:
-                    true_distance = ray_entry(x, y, HEADING_DX[heading], HEADING_DY[heading], half)
-                    if true_distance > kp[K_RANGE]:
-                        reading = kp[K_RANGE]
-                    else:
-                        reading = true_distance + math.sqrt(noise * true_distance) * normals[readings]
-                        if reading < 0.0:
-                            reading = 0.0
+                    reading = range_reading(x, y, heading, half, kp[K_RANGE], noise, normals[readings])
                     readings += 1
                     unit_pending = math.floor(reading + EPS)
                     value = reading
