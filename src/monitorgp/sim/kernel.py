@@ -164,6 +164,17 @@ def range_reading(x, y, heading, half, sensor_range, noise, normal):
 
 
 @njit(cache=True)
+def trial_fitness(final_distance, energy, hits, kp):
+    """base + closeness·exp(−d/scale) − energy − penalty·hits."""
+    return (
+        kp[K_BASE]
+        + kp[K_CLOSENESS] * math.exp(-final_distance / kp[K_SCALE])
+        - energy
+        - kp[K_HIT_PENALTY] * hits
+    )
+
+
+@njit(cache=True)
 def _record(trace, n, step, segment, pc, op, value, x, y, heading, energy, hits):
     if n < trace.shape[0]:
         row = trace[n]
@@ -398,12 +409,7 @@ def run_trial(
     out[M_PR_DISTANCE] = pr_travelled
     out[M_PR_UNITS] = pr_units
     out[M_END_REASON] = end_reason
-    out[M_FITNESS] = (
-        kp[K_BASE]
-        + kp[K_CLOSENESS] * math.exp(-final_distance / kp[K_SCALE])
-        - energy
-        - kp[K_HIT_PENALTY] * hits
-    )
+    out[M_FITNESS] = trial_fitness(final_distance, energy, hits, kp)
     return events
 
 
