@@ -87,3 +87,27 @@ def logbooks(curves: dict[int, list[list[float]]], cells: Sequence[Any], noise_l
 def trajectories(traces, title: str, path: Path, params) -> Path:
     plot_trials(traces, str(path), title=title, params=params, max_trials=3)
     return path
+
+
+def yardsticks(rows: Sequence[tuple[str, Any, float | None]], path: Path) -> Path:
+    """Per cell: doing nothing, best baseline, evolved, Bayes policy and clairvoyant bound."""
+    fig, ax = plt.subplots(figsize=(7.5, 0.45 * len(rows) + 1.3))
+    marks = [("nothing", "x", "0.5"), ("best baseline", "s", "tab:blue"), ("evolved", "o", "tab:red"),
+             ("Bayes policy", "D", "tab:green"), ("clairvoyant bound", "|", "black")]
+    for y_pos, (_, y, evolved) in enumerate(rows):
+        values = [y.nothing, y.best_baseline.test_fitness, evolved, y.bayes, y.clairvoyant]
+        ax.plot([min(v for v in values if v is not None), max(v for v in values if v is not None)],
+                [y_pos, y_pos], color="0.85", lw=1, zorder=1)
+        for (name, marker, colour), value in zip(marks, values, strict=True):
+            if value is not None:
+                ax.scatter([value], [y_pos], marker=marker, color=colour, s=40, zorder=3,
+                           label=name if y_pos == 0 else None)
+    ax.set_yticks(range(len(rows)), [r[0] for r in rows], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("test fitness")
+    ax.grid(axis="x", alpha=0.3)
+    ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=len(marks), frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return path

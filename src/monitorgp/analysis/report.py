@@ -35,6 +35,7 @@ class StudyAnalysis:
     anova_note: str
     hypotheses: list[Hypothesis]
     traces: dict[int, list] = field(default_factory=dict)  # cell index → traces of its best on 3 pairs
+    yardsticks: dict[int, Any] = field(default_factory=dict)  # cell index → CellYardsticks (if computed)
 
     @property
     def missing(self) -> list[CellSummary]:
@@ -90,7 +91,10 @@ def analyse_study(store: Store, experiment_id: int, experiment: Experiment) -> S
         anova, note = two_way_anova(frame), ""
     except ValueError as exc:
         anova, note = None, str(exc)
-    return StudyAnalysis(experiment, cells, strategies, runs, curves, anova, note, hypotheses(runs), traces)
+    from ..yardsticks import CellYardsticks
+
+    yardsticks = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
+    return StudyAnalysis(experiment, cells, strategies, runs, curves, anova, note, hypotheses(runs), traces, yardsticks)
 
 
 # ----------------------------------------------------------------------------- output
@@ -120,6 +124,10 @@ def write_figures(study: StudyAnalysis, out: Path) -> dict[str, Path]:
                                            "Cell means of test fitness (interaction plot)", out / "fitness_interaction.png"),
         "logbooks": figures.logbooks(study.curves, e.cells(), e.noise_levels, e.distance_ranges, out / "logbooks.png"),
     }
+    if study.yardsticks:
+        made["yardsticks"] = figures.yardsticks(
+            [(c.condition.label(), study.yardsticks[c.index], c.test_fitness) for c in study.cells
+             if c.index in study.yardsticks], out / "yardsticks.png")
     for cell in study.cells:
         if cell.index in study.traces:
             made[f"trajectories_{cell.index}"] = figures.trajectories(
@@ -170,6 +178,31 @@ def _measure_rows(study: StudyAnalysis) -> list[list[str]]:
     return rows
 
 
+YARDSTICK_HEADER = ["cell", "nothing", "best baseline", "evolved", "Bayes policy", "Bayes gap ≤", "clairvoyant",
+                    "evolved share"]
+
+
+def _yardstick_rows(study: StudyAnalysis) -> list[list[str]]:
+    rows = []
+    for c in study.cells:
+        y = study.yardsticks.get(c.index)
+        if y is None:
+            continue
+        best = y.best_baseline
+        share = y.share(c.test_fitness) if c.test_fitness is not None else None
+        rows.append([c.condition.label(), _num(y.nothing), f"{_num(best.test_fitness)} ({best.family})",
+                     _num(c.test_fitness), _num(y.bayes), _num(y.bounds.gap, 0), _num(y.clairvoyant),
+                     "–" if share is None else f"{100 * share:.0f}%"])
+    return rows
+
+
+YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseline family best on the training pairs "
+                  "of all the cell's runs (tuned by exhaustive search); the evolved program (the cell's best run); "
+                  "the Bayes policy of the one-dimensional reduction, at most 'Bayes gap' below the Bayes-optimal "
+                  "policy (the distance between its simulated value and an information-relaxation bound); and the "
+                  "clairvoyant bound no program can beat. The evolved share is (evolved − nothing) / (Bayes − nothing).")
+
+
 MEASURE_HEADER = ["cell", "runs", "train", "test", "nothing", "readings", "monitoring cost", "% under PR",
                   "PR constant", "strategy"]
 
@@ -186,6 +219,13 @@ def write_markdown(study: StudyAnalysis, path: Path) -> Path:
     lines += ["", "## Measures of each cell's best program on its test pairs", "",
               "| " + " | ".join(MEASURE_HEADER) + " |", "|" + "---|" * len(MEASURE_HEADER)]
     lines += ["| " + " | ".join(r) + " |" for r in _measure_rows(study)]
+    lines += ["", "## Yardsticks", ""]
+    if study.yardsticks:
+        lines += [YARDSTICK_NOTE, "", "| " + " | ".join(YARDSTICK_HEADER) + " |", "|" + "---|" * len(YARDSTICK_HEADER)]
+        lines += ["| " + " | ".join(r) + " |" for r in _yardstick_rows(study)]
+        lines += ["", "![yardsticks.png](yardsticks.png)"]
+    else:
+        lines.append("Not computed yet: run `monitorgp yardsticks`.")
     lines += ["", "## Two-way ANOVA of test fitness (every run's best program)", ""]
     if study.anova is None:
         lines.append(f"Not computed: {study.anova_note}.")
@@ -250,6 +290,13 @@ def write_html(study: StudyAnalysis, path: Path, made: dict[str, Path]) -> Path:
     parts.append("<h2>Measures</h2><p>Each cell's best program on the cell's test pairs; <em>nothing</em> is the fitness "
                  "of doing nothing on the same pairs.</p>")
     parts.append(_html_table(MEASURE_HEADER, _measure_rows(study)))
+    parts.append("<h2>Yardsticks</h2>")
+    if study.yardsticks:
+        parts.append(f"<p>{esc(YARDSTICK_NOTE)}</p>")
+        parts.append(_html_table(YARDSTICK_HEADER, _yardstick_rows(study)))
+        parts.append(_img(made["yardsticks"], "Yardsticks per cell"))
+    else:
+        parts.append("<p class=\"missing\">Not computed yet: run <code>monitorgp yardsticks</code>.</p>")
     parts.append("<h2>Two-way ANOVA of test fitness</h2>")
     if study.anova is None:
         parts.append(f"<p class=\"missing\">Not computed: {esc(study.anova_note)}.</p>")

@@ -192,6 +192,7 @@ def reproduce(
     """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report."""
     from ..analysis.summary import summarize
     from .analysis import write_study_report
+    from .yardsticks import compute_yardsticks
 
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} exists and is not a directory")
@@ -199,6 +200,7 @@ def reproduce(
                                                           scheduler, listen, checkpoint_every, False)
     with store:
         print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
+        compute_yardsticks(store, design.name, workers, scheduler)
         path = write_study_report(store, design.name, out)
     typer.echo(f"report written to {path} (figures and summary.md beside it)")
 

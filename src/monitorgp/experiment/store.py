@@ -96,6 +96,17 @@ CREATE TABLE experiment_runs (
 );
 """
 
+#: Tables added after schema 2 was released, created on first use (older stores lack them).
+ADDITIVE_SCHEMA = """
+CREATE TABLE IF NOT EXISTS yardsticks (
+    experiment_id INTEGER NOT NULL REFERENCES experiments(id),
+    cell INTEGER NOT NULL,
+    data TEXT NOT NULL,                 -- JSON of monitorgp.yardsticks.CellYardsticks
+    created TEXT NOT NULL,
+    PRIMARY KEY (experiment_id, cell)
+)
+"""
+
 RETEST_FIELDS = ("start_distance", "final_distance", "hits", "monitors", "readings",
                  "monitor_cost", "energy", "steps", "moves", "distance_travelled", "pr_distance",
                  "pr_units", "end_reason", "fitness")
@@ -208,6 +219,7 @@ class Store:
                 conn.execute("PRAGMA busy_timeout = 10000")
                 if kind == "new":
                     cls._create(conn)
+                conn.execute(ADDITIVE_SCHEMA)
                 if conn.execute("PRAGMA journal_mode = WAL").fetchone()[0].lower() != "wal":
                     raise StoreError(f"{path}: cannot switch the database to WAL mode")
                 conn.execute("PRAGMA synchronous = NORMAL")
@@ -354,6 +366,19 @@ class Store:
             " WHERE e.experiment_id = ? ORDER BY e.cell, e.replicate", (experiment_id,)
         ).fetchall()
         return [(row[0], row[1], self._record(row[2:])) for row in rows]
+
+    def save_yardsticks(self, experiment_id: int, cell: int, data: dict[str, Any]) -> None:
+        with self.transaction() as conn:
+            conn.execute("INSERT OR REPLACE INTO yardsticks (experiment_id, cell, data, created) VALUES (?, ?, ?, ?)",
+                         (experiment_id, cell, json.dumps(data), _now()))
+
+    def yardsticks(self, experiment_id: int) -> dict[int, dict[str, Any]]:
+        """Stored yardsticks of an experiment, by cell (empty if none, or an older store)."""
+        try:
+            rows = self.conn.execute("SELECT cell, data FROM yardsticks WHERE experiment_id = ?", (experiment_id,))
+            return {cell: json.loads(data) for cell, data in rows}
+        except sqlite3.OperationalError:  # a read-only older store without the table
+            return {}
 
     def progress(self, run_id: int) -> tuple[int, float] | None:
         """(last stored generation, best fitness so far) of a run, or None before generation 0."""

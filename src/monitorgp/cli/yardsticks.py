@@ -1,0 +1,115 @@
+"""Commands for the yardsticks: baselines (one condition) and yardsticks (a stored experiment)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+from ..sim import TEST_STREAM, Condition
+from .common import (
+    DISTANCE_OPTION,
+    JSON_OPTION,
+    NOISE_OPTION,
+    UserError,
+    app,
+    check_noise,
+    check_positive,
+    parse_distance,
+)
+from .experiments import _SCHEDULER, _WORKERS, DEFAULT_DB, _open_store
+
+
+@app.command()
+def baselines(
+    noise: float = NOISE_OPTION,
+    distance: str = DISTANCE_OPTION,
+    pairs: int = typer.Option(150, "--pairs", "-n", help="Training pairs the families are tuned on."),
+    seed: int = typer.Option(0, "--seed", "-s", help="Seed of the training pairs."),
+    test_pairs: int = typer.Option(30, "--test-pairs", help="Test pairs the winners are scored on."),
+    test_seed: int = typer.Option(0, "--test-seed", help="Seed of the test pairs."),
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Tune every baseline family on training pairs; print the best of each with its program."""
+    from .. import strategies
+    from ..sim import evaluate
+    from ..yardsticks import trial_bounds, tune_all
+    from ..yardsticks.clairvoyant import clairvoyant_bound  # noqa: F401  (documented alongside)
+
+    check_noise(noise)
+    condition = Condition(noise, parse_distance(distance))
+    check_positive("--pairs", pairs)
+    check_positive("--test-pairs", test_pairs)
+    train = condition.trials(seed, pairs)
+    test = condition.trials(test_seed, test_pairs, stream=TEST_STREAM)
+    tuned = tune_all(train, test, distance=condition.distance)
+    nothing = float(evaluate(strategies.load("nothing"), test).fitness[0])
+    bound = float(trial_bounds(test).mean())
+    if as_json:
+        typer.echo(json.dumps({
+            "noise": noise, "distance": list(condition.distance), "training_pairs": pairs, "seed": seed,
+            "test_pairs": test_pairs, "test_seed": test_seed, "nothing": nothing, "clairvoyant_bound": bound,
+            "families": [{"family": b.family, "parameters": b.parameters, "program": b.program,
+                          "train_fitness": b.train_fitness, "test_fitness": b.test_fitness,
+                          "candidates": b.candidates} for b in tuned],
+        }, indent=2))
+        return
+    console = Console(highlight=False)
+    say = lambda text: console.print(text, markup=False, soft_wrap=True)  # noqa: E731
+    say(f"{condition.label()}: tuned on {pairs} training pairs (seed {seed}), scored on {test_pairs} test pairs")
+    for b in tuned:
+        parameters = ", ".join(f"{k} = {v:g}" for k, v in b.parameters.items())
+        say(f"\n{b.family} ({parameters}): train {b.train_fitness:.1f}, test {b.test_fitness:.1f} "
+            f"(best of {b.candidates})")
+        say(b.program.rstrip())
+    say(f"\ndoing nothing: test {nothing:.1f}; clairvoyant bound: test {bound:.1f}")
+
+
+@app.command()
+def yardsticks(
+    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
+    workers: int | None = _WORKERS,
+    scheduler: str | None = _SCHEDULER,
+) -> None:
+    """Compute and store every cell's yardsticks: nothing, baselines, Bayes policy, clairvoyant."""
+    store = _open_store(db)
+    with store:
+        for line in compute_yardsticks(store, name, workers, scheduler):
+            typer.echo(line)
+
+
+def compute_yardsticks(store, name, workers, scheduler) -> list[str]:
+    from ..analysis.summary import select_experiment
+    from ..experiment import ExecutorError, StoreError, make_executor
+    from ..yardsticks import study
+
+    if workers is not None:
+        check_positive("--workers", workers)
+    try:
+        experiment_id, design = select_experiment(store, name)
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+    try:
+        executor = make_executor(workers, scheduler)
+    except ExecutorError as exc:
+        raise UserError(str(exc)) from None
+    console = Console(stderr=True, highlight=False)
+    cells = {c.index: c for c in design.cells()}
+    try:
+        results = study.compute(store, experiment_id, design, executor, lambda i, y: console.print(
+            f"yardsticks of {cells[i].label}: nothing {y.nothing:.1f}, best baseline {y.best_baseline.test_fitness:.1f} "
+            f"({y.best_baseline.family}), Bayes {y.bayes:.1f}, clairvoyant {y.clairvoyant:.1f} [{y.seconds:.1f} s]",
+            markup=False, soft_wrap=True))
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+    finally:
+        executor.close()
+    return [
+        f"{cells[i].label}: nothing {y.nothing:.1f}, best baseline {y.best_baseline.test_fitness:.1f} "
+        f"({y.best_baseline.family}), Bayes {y.bayes:.1f} (at most {y.bounds.gap:.0f} below optimal), "
+        f"clairvoyant {y.clairvoyant:.1f}"
+        for i, y in sorted(results.items())
+    ]
