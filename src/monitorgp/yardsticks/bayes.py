@@ -519,8 +519,9 @@ class Bounds:
 
     policy_value: float  # the policy's mean fitness on ``samples`` simulated trials (≤ optimum)
     policy_standard_error: float
-    upper_bound: float  # the information relaxation (≥ optimum)
+    upper_bound: float  # the information relaxation (≥ optimum), discretisation allowance included
     samples: int
+    discretisation: float = 0.0  # the allowance for the grid's half-cell error, within upper_bound
 
     @property
     def gap(self) -> float:
@@ -540,4 +541,5 @@ def bounds(distance: tuple[float, float], simulated: Trials, params: SimParams =
     discretisation = params.closeness_reward * (1.0 - math.exp(-policy.resolution / (2 * params.closeness_scale)))
     base = params.base_reward - params.setcourse_cost + discretisation
     fitness = np.array(result.trial_fitness)
-    return Bounds(result.test_fitness, float(fitness.std(ddof=1) / math.sqrt(len(fitness))), base + upper, len(fitness))
+    return Bounds(result.test_fitness, float(fitness.std(ddof=1) / math.sqrt(len(fitness))), base + upper,
+                  len(fitness), discretisation)

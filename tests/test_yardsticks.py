@@ -1,0 +1,192 @@
+"""Yardsticks: baselines, the clairvoyant bound, the Bayes policy and its bounds, the commands."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from monitorgp import strategies
+from monitorgp.analysis.strategy import read_strategy
+from monitorgp.language import parse_program, random_batch
+from monitorgp.sim import (
+    TEST_STREAM,
+    Condition,
+    evaluate,
+    fixed_trials,
+    make_trials,
+    place_pairs,
+    trace,
+)
+from monitorgp.sim.policy import run_policy
+from monitorgp.yardsticks import BayesPolicy, clairvoyant_bound, trial_bounds, tune_all
+from monitorgp.yardsticks.baselines import (
+    FAMILIES,
+    blind,
+    family_grid,
+    moves,
+    periodic,
+    proportional,
+    tune,
+)
+from monitorgp.yardsticks.bayes import bounds, run_bayes
+from monitorgp.yardsticks.clairvoyant import clairvoyant_on_line
+
+CONDITIONS = [Condition(0.2, (2, 10)), Condition(1.0, (1, 4)), Condition(0.0, (2, 10)), Condition(3.0, (15, 18))]
+
+
+# ----------------------------------------------------------------------------- baselines
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 10, 11, 13, 37, 64, 97, 100, 101, 150, 199, 360])
+def test_move_blocks_make_exactly_n_moves(n):
+    text = "MAIN:\n" + "".join(f"  {line}\n" for line in ["SETCOURSEGOAL", *moves(n)])
+    (t,) = trace(parse_program(text), fixed_trials(place_pairs([45.0])))
+    assert t.measures["moves"] == n
+
+
+@pytest.mark.parametrize(
+    ("candidate", "family", "constants"),
+    [
+        (proportional(4, 10, 10), "PR", {"c": 0.4}),
+        (proportional(3, 10, 10, fixed=2), "DPR", {"c": 0.3, "b": 0.2}),
+        (periodic(5, 10, 25), "periodic", {"distance": 0.5}),
+        (proportional(5, 4, 10, blind=15), "PR", {"c": 0.5}),
+        (blind(18), "no monitoring", {}),
+    ],
+)
+def test_baseline_programs_are_read_as_their_family(candidate, family, constants):
+    reading = read_strategy(parse_program(candidate.text), make_trials(3, 40, (2, 10), 0.2, stream=TEST_STREAM))
+    assert family in reading.families
+    label = reading.label(family)
+    for key, value in constants.items():
+        assert label.constants[key] == pytest.approx(value, abs=0.011)
+
+
+def test_every_family_has_a_grid_and_tuning_takes_the_best_on_training():
+    train = make_trials(1, 60, (2, 10), 1.0)
+    test = make_trials(0, 30, (2, 10), 1.0, stream=TEST_STREAM)
+    for family in FAMILIES:
+        grid = family_grid(family, (2, 10))
+        assert len(grid) > 10
+        tuned = tune(family, train, test, distance=(2, 10))
+        scores = [evaluate(parse_program(c.text), train).fitness[0] for c in grid[:: max(1, len(grid) // 60)]]
+        assert tuned.train_fitness >= max(scores) - 1e-9
+        assert tuned.test_fitness == pytest.approx(evaluate(parse_program(tuned.program), test).fitness[0])
+
+
+# ----------------------------------------------------------------------------- the clairvoyant bound
+
+
+def test_clairvoyant_bound_by_hand():
+    # 3.37 from the goal: 34 steps reach it (closeness → 500, never attained), 17 energy.
+    assert clairvoyant_bound(3.37) == pytest.approx(1000 + 500 - 0.5 * 34)
+    # on the line, facing the goal: 33 steps leave 0.07
+    assert clairvoyant_on_line(3.37, facing=True) == pytest.approx(1000 + 500 * math.exp(-0.07) - 16.5)
+    assert clairvoyant_on_line(3.37, facing=False) == pytest.approx(1000 + 500 * math.exp(-0.07) - 17.0)
+
+
+@pytest.mark.parametrize("condition", CONDITIONS, ids=lambda c: c.label())
+def test_no_program_or_policy_beats_the_clairvoyant_bound(condition):
+    trials = condition.trials(4, 120, stream=TEST_STREAM)
+    bound = trial_bounds(trials)
+    genomes = [strategies.load(n) for n in strategies.names()]
+    for g in genomes:
+        assert (evaluate(g, trials).measure("fitness")[0] <= bound + 1e-9).all()
+    batch = random_batch(np.random.default_rng(3), 400, 30)
+    assert (evaluate(batch, trials).measure("fitness") <= bound[None, :] + 1e-9).all()
+    for b in tune_all(condition.trials(1, 60), trials, distance=condition.distance):
+        assert (evaluate(parse_program(b.program), trials).measure("fitness")[0] <= bound + 1e-9).all()
+    bayes = np.array(run_bayes(trials, condition.distance).trial_fitness)
+    assert (bayes <= bound + 1e-9).all()
+
+
+# ----------------------------------------------------------------------------- the Bayes policy
+
+
+def test_noise_free_bayes_policy_reads_once_and_walks_to_the_last_step():
+    trials = make_trials(8, 40, (2, 10), 0.0, stream=TEST_STREAM)
+    for t in run_policy(BayesPolicy(0.0, (2, 10)), trials):
+        d = t.start_distance
+        n = math.ceil(d / 0.1 - 1e-9) - 1  # the last step that does not touch
+        assert [e["op"] for e in t.events] == ["SETCOURSEGOAL", "MONITOR"] + ["MOVE"] * n
+        assert t.measures["final_distance"] == pytest.approx(d - 0.1 * n, abs=1e-9)
+        assert t.measures["fitness"] == pytest.approx(1000 + 500 * math.exp(-(d - 0.1 * n)) - 0.5 - 10 - 0.5 * n)
+
+
+def test_a_known_distance_needs_no_reading():
+    # The prior is one distance: the policy knows it and walks without looking.
+    (t,) = run_policy(BayesPolicy(1.0, (3.37, 3.37)), make_trials(1, 1, (3.37, 3.37), 1.0))
+    assert t.measures["readings"] == 0
+    assert t.measures["fitness"] == pytest.approx(1000 + 500 * math.exp(-0.07) - 0.5 - 0.5 * 33)
+
+
+@pytest.mark.parametrize("condition", [Condition(0.2, (2, 10)), Condition(1.0, (1, 4)), Condition(5.0, (2, 10))],
+                         ids=lambda c: c.label())
+def test_bayes_policy_is_at_least_as_good_as_every_tuned_baseline(condition):
+    test = condition.trials(11, 300, stream=TEST_STREAM)
+    bayes = np.array(run_bayes(test, condition.distance).trial_fitness)
+    for b in tune_all(condition.trials(12, 150), test, distance=condition.distance):
+        baseline = evaluate(parse_program(b.program), test).measure("fitness")[0]
+        difference = bayes - baseline
+        standard_error = difference.std(ddof=1) / math.sqrt(len(difference))
+        assert difference.mean() + 2 * standard_error >= 0, (b.family, difference.mean(), standard_error)
+
+
+@pytest.mark.parametrize("condition", [Condition(0.0, (2, 10)), Condition(0.2, (2, 10)), Condition(1.0, (15, 18))],
+                         ids=lambda c: c.label())
+def test_the_optimum_lies_between_the_bounds(condition):
+    b = bounds(condition.distance, condition.trials(2, 150, stream=2))
+    assert b.upper_bound >= b.policy_value - 3 * b.policy_standard_error
+    if condition.noise == 0:  # the relaxation is the problem itself: only the grid and simulation are left
+        assert b.gap <= b.discretisation + 3 * b.policy_standard_error
+
+
+# ----------------------------------------------------------------------------- commands
+
+
+def command(*args):
+    exe = os.path.join(os.path.dirname(sys.executable), "monitorgp")
+    return [exe, *args] if os.path.exists(exe) else [sys.executable, "-m", "monitorgp", *args]
+
+
+def test_baselines_command():
+    done = subprocess.run(command("baselines", "--noise", "0.2", "--distance", "2-10", "--pairs", "40", "--json"),
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    data = json.loads(done.stdout)
+    assert [f["family"] for f in data["families"]] == list(FAMILIES)
+    for f in data["families"]:
+        assert f["program"].startswith("MAIN:") and f["train_fitness"] > 0
+    assert data["nothing"] < data["clairvoyant_bound"]
+    human = subprocess.run(command("baselines", "--noise", "1", "--distance", "1-4", "--pairs", "30"),
+                           capture_output=True, text=True, timeout=300)
+    assert human.returncode == 0 and "blind-then-PR" in human.stdout and "clairvoyant bound" in human.stdout
+    bad = subprocess.run(command("baselines", "--distance", "4-1"), capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+
+
+def test_yardsticks_command_stores_and_the_report_shows_them(tmp_path):
+    (tmp_path / "small.toml").write_text(
+        "[experiment]\nname = 'small'\nnoise = [0.2, 1.0]\ndistances = ['2-10']\nseeds = 2\ntest_pairs = 20\n"
+        "[ga]\npopulation = 40\nmax_generations = 10\n")
+    db = tmp_path / "r.db"
+    assert subprocess.run(command("experiment", str(tmp_path / "small.toml"), "--db", str(db), "--quiet",
+                                  "--workers", "1"), capture_output=True, timeout=600).returncode == 0
+    done = subprocess.run(command("yardsticks", "--db", str(db), "--workers", "2"), capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("Bayes") == 2
+    again = subprocess.run(command("yardsticks", "--db", str(db)), capture_output=True, text=True, timeout=600)
+    assert again.stdout == done.stdout and again.stderr == ""  # stored: nothing recomputed
+    report = subprocess.run(command("report", "--db", str(db), "--out", str(tmp_path / "out")),
+                            capture_output=True, text=True, timeout=600)
+    assert report.returncode == 0, report.stderr
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert "<h2>Yardsticks</h2>" in page and "evolved share" in page
+    assert (tmp_path / "out" / "yardsticks.png").stat().st_size > 5000
