@@ -253,3 +253,38 @@ def test_evolution_learns_to_beat_doing_nothing():
     nothing = evaluate(strategies.load("nothing"), test).fitness[0]
     evolved = evaluate(best.best_genome, test).fitness[0]
     assert evolved >= nothing + 50, format_program(best.best_genome)
+
+
+def test_insertion_and_deletion_shift_the_genome_and_its_pointers():
+    from monitorgp.evolve.operators import delete_command, insert_command
+
+    genome = np.array([[Op.MOVE, 0, 0], [Op.TURNLEFT, 0, 0], [Op.MONITOR, 3, 0], [Op.NOP, 0, 0], [Op.MOVE, 0, 0]])
+    pointers = np.array([1, 3, 5])
+    c, p = genome.copy(), pointers.copy()
+    insert_command(c, p, 1, np.array([Op.SETCOURSEGOAL, 0, 0]))
+    assert [int(x) for x in c[:, 0]] == [Op.MOVE, Op.SETCOURSEGOAL, Op.TURNLEFT, Op.MONITOR, Op.NOP]
+    assert list(p) == [1, 4, 5]  # a handler starting at 1 gains the new command; later ones follow; the end stays
+    c, p = genome.copy(), pointers.copy()
+    delete_command(c, p, 0)
+    assert [int(x) for x in c[:, 0]] == [Op.TURNLEFT, Op.MONITOR, Op.NOP, Op.MOVE, Op.NOP]
+    assert list(p) == [0, 2, 4]
+    # Through mutate: genomes stay legal and keep their length.
+    rng = np.random.default_rng(9)
+    commands, pointers = initial_population(rng, 300, 30, DEFAULT_LANGUAGE, 1 / 11)
+    changed = mutate(rng, commands, pointers, 0.1, (0, 0, 0, 0, 1, 1))
+    assert changed.mean() > 0.9 and is_canonical(commands, pointers, 30)
+
+
+def test_training_fitness_can_be_shaped_but_retests_use_the_model():
+    from monitorgp.experiment import RunSpec, retest
+
+    params = replace(SMALL, training_closeness_scale=3.0, max_generations=5)
+    problem = Problem(CONDITION, 1, params)
+    assert problem.training_sim.closeness_scale == 3.0 and problem.sim.closeness_scale == 1.0
+    result = evolve(CONDITION, 1, params)
+    shaped = evaluate(result.best_genome, problem.training_trials(0), problem.training_sim).fitness[0]
+    assert result.best_fitness == pytest.approx(shaped)
+    spec = RunSpec(CONDITION, 1, params)
+    trials = retest(spec, result.best_genome)
+    test = CONDITION.trials(0, params.test_pairs, stream=TEST_STREAM)
+    assert np.mean([t["fitness"] for t in trials]) == pytest.approx(evaluate(result.best_genome, test).fitness[0])

@@ -174,16 +174,22 @@ def movement_law(readings: Sequence[Reading], step: float, scaled: bool) -> Labe
         return Label("periodic", explained, {"distance": round(a, 4)}) if explained >= MIN_LAW_CONFIDENCE else None
     linear = lambda v: v  # noqa: E731
     square = lambda v: v**2  # noqa: E731
+    # A reduction moves *more* after a larger reading: laws with a slope c ≤ 0 are not reductions.
+    candidates = []
     _, c, pr = _consensus(u, m, linear, tolerance, intercept=False)
-    candidates = [(pr, 0, Label("PR", pr, {"c": round(c, 4)}))]
+    if c > 0:
+        candidates.append((pr, 0, Label("PR", pr, {"c": round(c, 4)})))
     if len(set(u.tolist())) >= 2:  # a fixed part and a slope need two different readings
         b, c2, dpr = _consensus(u, m, linear, tolerance, intercept=True)
-        if b >= step - tolerance / 2:
+        if b >= step - tolerance / 2 and c2 > 0:
             candidates.append((dpr, 1, Label("DPR", dpr, {"c": round(c2, 4), "b": round(b, 4)})))
     if len(set(u[u > 1].tolist())) >= 2:  # u and u² differ only beyond u = 1
         b3, c3, sq = _consensus(u, m, square, tolerance, intercept=True)
-        constants = {"c": round(c3, 4)} | ({"b": round(b3, 4)} if b3 >= step / 2 else {})
-        candidates.append((sq, 2, Label("PR²", sq, constants)))
+        if c3 > 0:
+            constants = {"c": round(c3, 4)} | ({"b": round(b3, 4)} if b3 >= step / 2 else {})
+            candidates.append((sq, 2, Label("PR²", sq, constants)))
+    if not candidates:
+        return None
     share, _, label = max(candidates, key=lambda item: (round(item[0], 6), -item[1]))
     return label if share >= MIN_LAW_CONFIDENCE else None
 

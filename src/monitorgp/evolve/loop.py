@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -55,9 +55,15 @@ class Problem:
             self._fixed = self.condition.trials(self.seed, self.params.training_pairs, self.sim)
         return self._fixed
 
+    @property
+    def training_sim(self) -> SimParams:
+        """The model as training sees it (a shaped closeness scale, if the GA asks for one)."""
+        scale = self.params.training_closeness_scale
+        return self.sim if scale is None else replace(self.sim, closeness_scale=scale)
+
     def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> np.ndarray:
         batch = GenomeBatch.uniform(commands, pointers)
-        return evaluate(batch, self.training_trials(generation), self.sim, self.threads).fitness
+        return evaluate(batch, self.training_trials(generation), self.training_sim, self.threads).fitness
 
 
 def _row(state: GAState, params: GAParams, evaluated: int, seconds: float, stagnation_before: int) -> LogRow:
@@ -112,8 +118,7 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
     commands = state.commands[parents].copy()
     pointers = state.pointers[parents].copy()
     changed = crossover(rng, commands, crossover_rate)
-    weights = (p.replace_weight, p.operand_weight, p.pointer_weight, p.opcode_weight)
-    changed |= mutate(rng, commands, pointers, mutation_rate, weights, problem.sim.language,
+    changed |= mutate(rng, commands, pointers, mutation_rate, p.mutation_weights, problem.sim.language,
                       p.initial_nop_share)
 
     all_commands = np.concatenate([state.commands[elites], commands])

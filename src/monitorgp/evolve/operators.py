@@ -10,8 +10,8 @@ import numpy as np
 
 from ..language import DEFAULT_LANGUAGE, OPCODE_COUNT, Language, Op
 
-MUTATION_KINDS = ("replace", "operand", "pointer", "opcode")
-REPLACE, OPERAND, POINTER, OPCODE = range(len(MUTATION_KINDS))
+MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete")
+REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE = range(len(MUTATION_KINDS))
 
 
 def random_commands(
@@ -78,7 +78,7 @@ def mutate(
     commands: np.ndarray,
     pointers: np.ndarray,
     rate: float,
-    weights: tuple[float, float, float, float],
+    weights: tuple[float, ...],
     language: Language = DEFAULT_LANGUAGE,
     nop_share: float = 1 / OPCODE_COUNT,
 ) -> np.ndarray:
@@ -87,14 +87,18 @@ def mutate(
     Each command mutates with probability ``rate``, by one of (weights, in MUTATION_KINDS order):
     replace it with a random command; raise or lower one of its operands by one (wrapping in
     its range; a command without operands is replaced instead); move one handler pointer by one
-    (wrapping in 0..L); raise or lower its opcode by one, keeping its operands where they fit.
+    (wrapping in 0..L); raise or lower its opcode by one, keeping its operands where they fit;
+    insert a random command before it (the rest shifts right, the last command falls off, handler
+    pointers after it follow); delete it (the rest shifts left, a NOP fills the end). Weights of
+    kinds beyond those given are 0.
     """
     n, length, _ = commands.shape
     hit = rng.random((n, length)) < rate
     where = np.argwhere(hit)
     if len(where) == 0:
         return np.zeros(n, dtype=bool)
-    p = np.asarray(weights, dtype=np.float64)
+    p = np.zeros(len(MUTATION_KINDS))
+    p[: len(weights)] = weights
     kinds = rng.choice(len(MUTATION_KINDS), size=len(where), p=p / p.sum())
     moduli = language.modulus_table()
     for (i, j), kind in zip(where, kinds, strict=True):
@@ -119,4 +123,25 @@ def mutate(
             commands[i, j, 0] = new
             commands[i, j, 1] %= moduli[new, 0]
             commands[i, j, 2] %= moduli[new, 1]
+        elif kind == INSERT:
+            insert_command(commands[i], pointers[i], j, random_commands(rng, (1,), language, nop_share)[0])
+        elif kind == DELETE:
+            delete_command(commands[i], pointers[i], j)
     return hit.any(axis=1)
+
+
+def insert_command(commands: np.ndarray, pointers: np.ndarray, j: int, command: np.ndarray) -> None:
+    """Put ``command`` at position j of one genome, in place: later commands shift right (the
+    last falls off) and handler pointers after j follow them (capped at the length)."""
+    length = len(commands)
+    commands[j + 1 :] = commands[j:-1].copy()
+    commands[j] = command
+    pointers[:] = np.where(pointers > j, np.minimum(pointers + 1, length), pointers)
+
+
+def delete_command(commands: np.ndarray, pointers: np.ndarray, j: int) -> None:
+    """Remove position j of one genome, in place: later commands shift left, a NOP fills the end,
+    handler pointers after j follow."""
+    commands[j:-1] = commands[j + 1 :].copy()
+    commands[-1] = (int(Op.NOP), 0, 0)
+    pointers[:] = np.where(pointers > j, pointers - 1, pointers)

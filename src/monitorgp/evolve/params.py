@@ -32,7 +32,14 @@ class GAParams:
     operand_weight: float = 1.0
     pointer_weight: float = 1.0
     opcode_weight: float = 0.0
+    # Linear-GP insertion / deletion: a random command enters at a position, the commands after it
+    # shift one place (the last falls off), or one is removed and a NOP appended (0: not used).
+    insert_weight: float = 0.0
+    delete_weight: float = 0.0
     initial_nop_share: float = 1 / 11  # probability of NOP in a random initial command
+    # Search shaping: the closeness scale of the *training* fitness (None: the model's). Retests
+    # and yardsticks always use the model's fitness.
+    training_closeness_scale: float | None = None
 
     def __post_init__(self) -> None:
         if self.population < 2:
@@ -58,9 +65,16 @@ class GAParams:
             raise ValueError("training_pairs and test_pairs must be at least 1")
         if self.training_noise not in TRAINING_NOISE_MODES:
             raise ValueError(f"training_noise must be 'fixed' or 'resample', got {self.training_noise!r}")
-        weights = (self.replace_weight, self.operand_weight, self.pointer_weight, self.opcode_weight)
-        if min(weights) < 0 or sum(weights) <= 0:
+        if min(self.mutation_weights) < 0 or sum(self.mutation_weights) <= 0:
             raise ValueError("mutation weights must be non-negative and not all zero")
+        if self.training_closeness_scale is not None and not self.training_closeness_scale > 0:
+            raise ValueError(f"training_closeness_scale must be positive, got {self.training_closeness_scale}")
+
+    @property
+    def mutation_weights(self) -> tuple[float, ...]:
+        """Weights of the mutation kinds, in the order of evolve.operators.MUTATION_KINDS."""
+        return (self.replace_weight, self.operand_weight, self.pointer_weight, self.opcode_weight,
+                self.insert_weight, self.delete_weight)
 
     @property
     def elite_count(self) -> int:

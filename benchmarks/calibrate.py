@@ -1,0 +1,75 @@
+"""Calibration runs: does a GA setting make evolution find proportional reduction?
+
+Runs the grid w ∈ {0, 0.2, 1.0} × distance ∈ {1–4, 2–10, 15–18} with the given GA (and model)
+overrides, N seeds per cell, into a calibration store (resumable, one experiment per setting
+name), then judges every run and cell by the success criterion of docs/calibration.md and prints
+one JSON object: per cell the verdict, the seeds that succeed, the best program's strategy, and the
+wall time.
+
+    python benchmarks/calibrate.py --name mutation-1/50 --set mutation_rate=0.02 [--seeds 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from monitorgp.analysis.calibration import judge, verdict_rows
+from monitorgp.config import parse_scalar
+from monitorgp.experiment import Store, make_executor, parse_experiment, run_experiment
+
+GRID = """
+[experiment]
+name = "{name}"
+noise = [0.0, 0.2, 1.0]
+distances = ["1-4", "2-10", "15-18"]
+seeds = {seeds}
+seed = 2024
+test_pairs = 30
+"""
+
+
+def experiment_text(name: str, seeds: int, sets: list[str]) -> str:
+    ga, sim = [], []
+    for item in sets:
+        key, _, value = item.partition("=")
+        value = parse_scalar(value)
+        line = f"{key.removeprefix('sim.').removeprefix('ga.')} = {json.dumps(value)}"
+        (sim if key.startswith("sim.") else ga).append(line)
+    return GRID.format(name=name, seeds=seeds) + "[ga]\n" + "\n".join(ga) + "\n[sim]\n" + "\n".join(sim) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--name", required=True)
+    parser.add_argument("--set", dest="sets", action="append", default=[])
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--db", default="calibration.db")
+    args = parser.parse_args()
+    experiment = parse_experiment(experiment_text(args.name, args.seeds, args.sets), args.name, args.name)
+    executor = make_executor(args.workers)
+    started = time.perf_counter()
+    with Store.open(args.db) as store:
+        try:
+            experiment_id = run_experiment(store, experiment, executor)
+        finally:
+            executor.close()
+        seconds = time.perf_counter() - started
+        verdicts = judge(store, experiment_id, experiment)
+        generations = [r.generations for _, _, r in store.experiment_runs(experiment_id)]
+    print(json.dumps({
+        "setting": args.name, "overrides": args.sets, "seeds": args.seeds,
+        "wall_seconds": round(seconds, 1), "mean_generations": round(sum(generations) / len(generations), 1),
+        "cells": verdict_rows(verdicts),
+        "target_cells_succeeding": sum(v.success for v in verdicts
+                                       if (v.condition.noise, v.condition.distance) in TARGETS),
+    }, indent=1))
+
+
+TARGETS = {(0.2, (2.0, 10.0)), (0.2, (15.0, 18.0)), (1.0, (2.0, 10.0)), (1.0, (15.0, 18.0)), (0.2, (1.0, 4.0)),
+           (0.0, (1.0, 4.0))}
+
+if __name__ == "__main__":
+    main()
