@@ -22,22 +22,25 @@ from monitorgp.experiment import Store, make_executor, parse_experiment, run_exp
 GRID = """
 [experiment]
 name = "{name}"
-noise = [0.0, 0.2, 1.0]
-distances = ["1-4", "2-10", "15-18"]
+noise = {noise}
+distances = {distances}
 seeds = {seeds}
 seed = 2024
 test_pairs = 30
 """
 
 
-def experiment_text(name: str, seeds: int, sets: list[str]) -> str:
+def experiment_text(name: str, seeds: int, sets: list[str], noise: str = "0.0,0.2,1.0",
+                    distances: str = "1-4,2-10,15-18") -> str:
     ga, sim = [], []
     for item in sets:
         key, _, value = item.partition("=")
         value = parse_scalar(value)
         line = f"{key.removeprefix('sim.').removeprefix('ga.')} = {json.dumps(value)}"
         (sim if key.startswith("sim.") else ga).append(line)
-    return GRID.format(name=name, seeds=seeds) + "[ga]\n" + "\n".join(ga) + "\n[sim]\n" + "\n".join(sim) + "\n"
+    grid = GRID.format(name=name, seeds=seeds, noise="[" + noise + "]",
+                       distances=json.dumps(distances.split(",")))
+    return grid + "[ga]\n" + "\n".join(ga) + "\n[sim]\n" + "\n".join(sim) + "\n"
 
 
 def main() -> None:
@@ -47,8 +50,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--db", default="calibration.db")
+    parser.add_argument("--noise", default="0.0,0.2,1.0", help="noise levels, comma-separated")
+    parser.add_argument("--distances", default="1-4,2-10,15-18", help="distance ranges, comma-separated")
     args = parser.parse_args()
-    experiment = parse_experiment(experiment_text(args.name, args.seeds, args.sets), args.name, args.name)
+    text = experiment_text(args.name, args.seeds, args.sets, args.noise, args.distances)
+    experiment = parse_experiment(text, args.name, args.name)
     executor = make_executor(args.workers)
     started = time.perf_counter()
     with Store.open(args.db) as store:

@@ -35,18 +35,24 @@ def is_canonical(commands, pointers, length):
 
 def test_random_commands_are_canonical_and_respect_the_nop_share():
     rng = np.random.default_rng(0)
-    commands = random_commands(rng, (4000, 30), nop_share=0.5)
+    from monitorgp.evolve.operators import CommandDistribution
+
+    commands = random_commands(rng, (4000, 30), distribution=CommandDistribution(nop_share=0.5))
     assert np.array_equal(DEFAULT_LANGUAGE.canonical_commands(commands), commands)
     share = (commands[..., 0] == Op.NOP).mean()
     assert abs(share - 0.5) < 0.01
     others = np.bincount(commands[..., 0][commands[..., 0] != Op.NOP], minlength=OPCODE_COUNT)[1:]
     assert others.min() > 0.8 * others.mean()
+    biased = random_commands(rng, (4000, 30), distribution=CommandDistribution(eva3_share=0.6))
+    eva_ops = np.isin(biased[..., 0], [Op.MONITOR, Op.LOOP_EVA, Op.IF_STOP, Op.ENABLE, Op.DISABLE])
+    assert abs((biased[..., 1][eva_ops] == 3).mean() - 0.6) < 0.02
+    assert np.array_equal(DEFAULT_LANGUAGE.canonical_commands(biased), biased)
 
 
 @pytest.mark.parametrize("rate", [0.0, 0.05, 1.0])
 def test_mutation_keeps_genomes_legal_and_lengths_fixed(rate):
     rng = np.random.default_rng(1)
-    commands, pointers = initial_population(rng, 200, 30, DEFAULT_LANGUAGE, 1 / 11)
+    commands, pointers = initial_population(rng, 200, 30, DEFAULT_LANGUAGE)
     before = commands.copy(), pointers.copy()
     weights = (1.0, 1.0, 1.0, 1.0)
     changed = mutate(rng, commands, pointers, rate, weights)
@@ -270,7 +276,7 @@ def test_insertion_and_deletion_shift_the_genome_and_its_pointers():
     assert list(p) == [0, 2, 4]
     # Through mutate: genomes stay legal and keep their length.
     rng = np.random.default_rng(9)
-    commands, pointers = initial_population(rng, 300, 30, DEFAULT_LANGUAGE, 1 / 11)
+    commands, pointers = initial_population(rng, 300, 30, DEFAULT_LANGUAGE)
     changed = mutate(rng, commands, pointers, 0.1, (0, 0, 0, 0, 1, 1))
     assert changed.mean() > 0.9 and is_canonical(commands, pointers, 30)
 

@@ -88,7 +88,7 @@ def initial_state(problem: Problem) -> tuple[GAState, LogRow]:
     p = problem.params
     rng = generation_rng(problem.seed, 0)
     commands, pointers = initial_population(rng, p.population, p.genome_length,
-                                            problem.sim.language, p.initial_nop_share)
+                                            problem.sim.language, p.command_distribution)
     fitness = problem.fitness(commands, pointers, 0)
     best = int(np.argmax(fitness))
     state = GAState(
@@ -119,7 +119,7 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
     pointers = state.pointers[parents].copy()
     changed = crossover(rng, commands, crossover_rate)
     changed |= mutate(rng, commands, pointers, mutation_rate, p.mutation_weights, problem.sim.language,
-                      p.initial_nop_share)
+                      p.command_distribution)
 
     all_commands = np.concatenate([state.commands[elites], commands])
     all_pointers = np.concatenate([state.pointers[elites], pointers])

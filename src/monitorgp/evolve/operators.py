@@ -6,6 +6,8 @@ keep every field canonical (in range), so genomes stay legal and lengths never c
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..language import DEFAULT_LANGUAGE, OPCODE_COUNT, Language, Op
@@ -14,28 +16,51 @@ MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete")
 REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE = range(len(MUTATION_KINDS))
 
 
+@dataclass(frozen=True)
+class CommandDistribution:
+    """How a random command is drawn (initial genomes, replacement, insertion).
+
+    NOP with probability ``nop_share``, the other opcodes uniformly; operands uniformly, except
+    that an EVA operand is 3 — the range sensor, the only EVA with something to read — with
+    probability ``eva3_share`` and otherwise uniform over 0..3 (1/4: plain uniform).
+    """
+
+    nop_share: float = 1 / OPCODE_COUNT
+    eva3_share: float = 1 / 4
+
+
+UNIFORM = CommandDistribution()
+_EVA_OPS = np.array([int(o) for o in (Op.MONITOR, Op.LOOP_EVA, Op.IF_STOP, Op.ENABLE, Op.DISABLE)])
+
+
 def random_commands(
     rng: np.random.Generator,
     shape: tuple[int, ...],
     language: Language = DEFAULT_LANGUAGE,
-    nop_share: float = 1 / OPCODE_COUNT,
+    distribution: CommandDistribution = UNIFORM,
 ) -> np.ndarray:
-    """Random canonical commands: NOP with probability ``nop_share``, other opcodes uniform."""
-    is_nop = rng.random(shape) < nop_share
+    """Random canonical commands drawn from ``distribution``."""
+    is_nop = rng.random(shape) < distribution.nop_share
     op = np.where(is_nop, int(Op.NOP), 1 + rng.integers(0, OPCODE_COUNT - 1, size=shape))
     moduli = language.modulus_table()[op]
     out = np.empty((*shape, 3), dtype=np.int64)
     out[..., 0] = op
     out[..., 1] = rng.integers(0, moduli[..., 0])
     out[..., 2] = rng.integers(0, moduli[..., 1])
+    if distribution.eva3_share != 1 / 4:
+        # P(3) = eva3_share overall: 3 with probability q, else uniform (which includes 3).
+        q = (distribution.eva3_share - 0.25) / 0.75
+        forced = np.isin(op, _EVA_OPS) & (rng.random(shape) < q)
+        out[..., 1] = np.where(forced, 3, out[..., 1])
     return out
 
 
 def initial_population(
-    rng: np.random.Generator, size: int, length: int, language: Language, nop_share: float
+    rng: np.random.Generator, size: int, length: int, language: Language,
+    distribution: CommandDistribution = UNIFORM,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(commands, pointers) of ``size`` random genomes; pointers uniform in 0..length."""
-    commands = random_commands(rng, (size, length), language, nop_share)
+    commands = random_commands(rng, (size, length), language, distribution)
     pointers = rng.integers(0, length + 1, size=(size, 3), dtype=np.int64)
     return commands, pointers
 
@@ -80,7 +105,7 @@ def mutate(
     rate: float,
     weights: tuple[float, ...],
     language: Language = DEFAULT_LANGUAGE,
-    nop_share: float = 1 / OPCODE_COUNT,
+    distribution: CommandDistribution = UNIFORM,
 ) -> np.ndarray:
     """Point mutations in place; returns which individuals changed.
 
@@ -112,7 +137,7 @@ def mutate(
                 step = 1 if rng.random() < 0.5 else -1
                 commands[i, j, k] = (commands[i, j, k] + step) % moduli[op, k - 1]
         if kind == REPLACE:
-            commands[i, j] = random_commands(rng, (1,), language, nop_share)[0]
+            commands[i, j] = random_commands(rng, (1,), language, distribution)[0]
         elif kind == POINTER:
             k = int(rng.integers(0, 3))
             step = 1 if rng.random() < 0.5 else -1
@@ -124,7 +149,7 @@ def mutate(
             commands[i, j, 1] %= moduli[new, 0]
             commands[i, j, 2] %= moduli[new, 1]
         elif kind == INSERT:
-            insert_command(commands[i], pointers[i], j, random_commands(rng, (1,), language, nop_share)[0])
+            insert_command(commands[i], pointers[i], j, random_commands(rng, (1,), language, distribution)[0])
         elif kind == DELETE:
             delete_command(commands[i], pointers[i], j)
     return hit.any(axis=1)

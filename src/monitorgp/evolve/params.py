@@ -36,7 +36,8 @@ class GAParams:
     # shift one place (the last falls off), or one is removed and a NOP appended (0: not used).
     insert_weight: float = 0.0
     delete_weight: float = 0.0
-    initial_nop_share: float = 1 / 11  # probability of NOP in a random initial command
+    initial_nop_share: float = 1 / 11  # probability of NOP in a random command
+    eva3_share: float = 1 / 4  # probability that a random EVA operand is EVA 3 (1/4: uniform)
     # Search shaping: the closeness scale of the *training* fitness (None: the model's). Retests
     # and yardsticks always use the model's fitness.
     training_closeness_scale: float | None = None
@@ -51,10 +52,12 @@ class GAParams:
         if self.tournament_size < 1:
             raise ValueError(f"tournament_size must be at least 1, got {self.tournament_size}")
         for name in ("mutation_rate", "crossover_rate", "max_mutation_rate", "max_crossover_rate",
-                     "initial_nop_share"):
+                     "initial_nop_share", "eva3_share"):
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise ValueError(f"{name} must be a probability in [0, 1], got {value}")
+        if self.eva3_share < 0.25:
+            raise ValueError(f"eva3_share can only raise EVA 3's share above uniform (1/4), got {self.eva3_share}")
         if not self.rate_growth > 0:
             raise ValueError(f"rate_growth must be positive, got {self.rate_growth}")
         if self.stagnation_limit < 1:
@@ -69,6 +72,12 @@ class GAParams:
             raise ValueError("mutation weights must be non-negative and not all zero")
         if self.training_closeness_scale is not None and not self.training_closeness_scale > 0:
             raise ValueError(f"training_closeness_scale must be positive, got {self.training_closeness_scale}")
+
+    @property
+    def command_distribution(self):
+        from .operators import CommandDistribution
+
+        return CommandDistribution(self.initial_nop_share, self.eva3_share)
 
     @property
     def mutation_weights(self) -> tuple[float, ...]:
