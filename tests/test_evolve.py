@@ -236,7 +236,12 @@ def test_resampled_training_noise_changes_every_generation():
     assert np.array_equal(a.pairs.start_distance, b.pairs.start_distance)  # same pairs
     assert not np.array_equal(a.normals, b.normals)  # fresh noise
     result = evolve(CONDITION, 8, params)
-    assert all(r.evaluations == params.population for r in result.logbook)
+    from monitorgp.evolve.loop import CHAMPION_POOL
+
+    assert all(r.evaluations == params.population + CHAMPION_POOL for r in result.logbook)
+    # "Training fitness" is on the fixed training trials, not on one generation's lucky draw.
+    fixed = evaluate(result.best_genome, CONDITION.trials(8, params.training_pairs)).fitness[0]
+    assert result.best_fitness == pytest.approx(fixed)
 
 
 def test_invalid_parameters_are_refused():

@@ -28,6 +28,8 @@ from .state import GAState, LogRow
 _GA_DOMAIN = 3
 #: Training noise of generation g in "resample" mode comes from noise stream RESAMPLE_BASE + g.
 RESAMPLE_BASE = 1_000_000
+#: In "resample" mode, how many of a generation's best are re-scored on the fixed training trials.
+CHAMPION_POOL = 8
 
 Evaluator = Callable[[GenomeBatch, Trials], np.ndarray]
 
@@ -65,6 +67,25 @@ class Problem:
         batch = GenomeBatch.uniform(commands, pointers)
         return evaluate(batch, self.training_trials(generation), self.training_sim, self.threads).fitness
 
+    def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray) -> tuple[int, float, int]:
+        """(index, training fitness, evaluations) of the generation's best individual.
+
+        Under fixed noise that is the best of ``fitness``. When the noise is resampled, the best
+        of one generation's draw is partly luck (the winner's curse); so the CHAMPION_POOL best
+        of the draw are scored on the run's fixed training trials (noise stream 0) and the best
+        there is the champion: "training fitness" always means fitness on the fixed trials.
+        """
+        if self.params.training_noise == "fixed":
+            best = int(np.argmax(fitness))
+            return best, float(fitness[best]), 0
+        pool = np.argsort(-fitness, kind="stable")[:CHAMPION_POOL]
+        if self._fixed is None:
+            self._fixed = self.condition.trials(self.seed, self.params.training_pairs, self.sim)
+        batch = GenomeBatch.uniform(commands[pool], pointers[pool])
+        fixed = evaluate(batch, self._fixed, self.training_sim, self.threads).fitness
+        best = int(np.argmax(fixed))
+        return int(pool[best]), float(fixed[best]), len(pool)
+
 
 def _row(state: GAState, params: GAParams, evaluated: int, seconds: float, stagnation_before: int) -> LogRow:
     mutation_rate, crossover_rate = params.rates(stagnation_before)
@@ -90,14 +111,14 @@ def initial_state(problem: Problem) -> tuple[GAState, LogRow]:
     commands, pointers = initial_population(rng, p.population, p.genome_length,
                                             problem.sim.language, p.command_distribution)
     fitness = problem.fitness(commands, pointers, 0)
-    best = int(np.argmax(fitness))
+    best, best_fitness, extra = problem.champion(commands, pointers, fitness)
     state = GAState(
         generation=0, commands=commands, pointers=pointers, fitness=fitness,
         best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
-        best_fitness=float(fitness[best]), best_generation=0, stagnation=0,
-        evaluations=len(fitness),
+        best_fitness=best_fitness, best_generation=0, stagnation=0,
+        evaluations=len(fitness) + extra,
     )
-    return state, _row(state, p, len(fitness), time.perf_counter() - started, 0)
+    return state, _row(state, p, len(fitness) + extra, time.perf_counter() - started, 0)
 
 
 def _keys(commands: np.ndarray, pointers: np.ndarray) -> list[bytes]:
@@ -143,13 +164,14 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         fitness = problem.fitness(all_commands, all_pointers, g)
         evaluated = len(fitness)
 
-    best = int(np.argmax(fitness))
-    improved = fitness[best] > state.best_fitness
+    best, best_fitness, extra = problem.champion(all_commands, all_pointers, fitness)
+    evaluated += extra
+    improved = best_fitness > state.best_fitness
     new = GAState(
         generation=g, commands=all_commands, pointers=all_pointers, fitness=fitness,
         best_commands=all_commands[best].copy() if improved else state.best_commands,
         best_pointers=all_pointers[best].copy() if improved else state.best_pointers,
-        best_fitness=float(fitness[best]) if improved else state.best_fitness,
+        best_fitness=best_fitness if improved else state.best_fitness,
         best_generation=g if improved else state.best_generation,
         stagnation=0 if improved else state.stagnation + 1,
         evaluations=state.evaluations + evaluated,
