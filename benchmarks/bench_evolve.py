@@ -1,5 +1,8 @@
 """Speed of the genetic algorithm on one core, at the paper's size (population 800, 15 pairs).
 
+The paper-literal GA is timed (as the issue specifies its size); the calibrated default (60
+training pairs, patience 300) is timed once more at the end.
+
 Prints JSON with:
 * the median wall time of one generation in paper-sized runs (copies and elites are not
   re-evaluated under fixed training noise), and the time to evaluate all 800 genomes of an
@@ -21,7 +24,7 @@ from dataclasses import replace
 
 import numba
 
-from monitorgp.evolve import PAPER, evolve
+from monitorgp.evolve import CALIBRATED, PAPER_LITERAL, evolve
 from monitorgp.language import GenomeBatch
 from monitorgp.sim import Condition, evaluate
 
@@ -50,31 +53,33 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     args = parser.parse_args()
     numba.set_num_threads(1)
-    evolve(CONDITION, 0, replace(PAPER, population=20, max_generations=2), threads=1)  # compile
+    evolve(CONDITION, 0, replace(PAPER_LITERAL, population=20, max_generations=2), threads=1)  # compile
 
-    runs = [timed_run(seed, PAPER) for seed in range(1, args.seeds + 1)]
+    runs = [timed_run(seed, PAPER_LITERAL) for seed in range(1, args.seeds + 1)]
     kept: list = []
-    full = timed_run(1, replace(PAPER, stagnation_limit=10_000, max_generations=1000), kept)
+    full = timed_run(1, replace(PAPER_LITERAL, stagnation_limit=10_000, max_generations=1000), kept)
     final = kept[0].state
     batch = GenomeBatch.uniform(final.commands, final.pointers)
-    trials = CONDITION.trials(1, PAPER.training_pairs)
+    trials = CONDITION.trials(1, PAPER_LITERAL.training_pairs)
     full_evaluation = []
     for _ in range(7):
         start = time.perf_counter()
         evaluate(batch, trials, threads=1)
         full_evaluation.append(time.perf_counter() - start)
+    calibrated = timed_run(1, CALIBRATED)
     print(json.dumps({
         "benchmark": "evolve",
         "condition": CONDITION.label(),
         "threads": 1,
-        "population": PAPER.population,
-        "training_pairs": PAPER.training_pairs,
+        "population": PAPER_LITERAL.population,
+        "training_pairs": PAPER_LITERAL.training_pairs,
         "median_generation_ms": statistics.median(r["median_generation_ms"] for r in runs),
         "evolved_population_full_evaluation_ms": round(1000 * statistics.median(full_evaluation), 3),
         "median_paper_run_seconds": statistics.median(r["seconds"] for r in runs),
         "thousand_generation_run_seconds": full["seconds"],
         "runs": runs,
         "thousand_generation_run": full,
+        "calibrated_run": calibrated,  # the default GA (60 training pairs, longer patience)
     }, indent=2))
 
 

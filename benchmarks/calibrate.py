@@ -6,7 +6,9 @@ name), then judges every run and cell by the success criterion of docs/calibrati
 one JSON object: per cell the verdict, the seeds that succeed, the best program's strategy, and the
 wall time.
 
-    python benchmarks/calibrate.py --name mutation-1/50 --set mutation_rate=0.02 [--seeds 10]
+    python benchmarks/calibrate.py --name calibrated [--seeds 10]
+    python benchmarks/calibrate.py --name literal --ga-settings paper-literal
+    python benchmarks/calibrate.py --name more-pairs --set training_pairs=100
 """
 
 from __future__ import annotations
@@ -27,11 +29,12 @@ distances = {distances}
 seeds = {seeds}
 seed = 2024
 test_pairs = 30
+ga_settings = "{ga_settings}"
 """
 
 
 def experiment_text(name: str, seeds: int, sets: list[str], noise: str = "0.0,0.2,1.0",
-                    distances: str = "1-4,2-10,15-18") -> str:
+                    distances: str = "1-4,2-10,15-18", ga_settings: str = "calibrated") -> str:
     ga, sim = [], []
     for item in sets:
         key, _, value = item.partition("=")
@@ -39,7 +42,7 @@ def experiment_text(name: str, seeds: int, sets: list[str], noise: str = "0.0,0.
         line = f"{key.removeprefix('sim.').removeprefix('ga.')} = {json.dumps(value)}"
         (sim if key.startswith("sim.") else ga).append(line)
     grid = GRID.format(name=name, seeds=seeds, noise="[" + noise + "]",
-                       distances=json.dumps(distances.split(",")))
+                       distances=json.dumps(distances.split(",")), ga_settings=ga_settings)
     return grid + "[ga]\n" + "\n".join(ga) + "\n[sim]\n" + "\n".join(sim) + "\n"
 
 
@@ -52,8 +55,9 @@ def main() -> None:
     parser.add_argument("--db", default="calibration.db")
     parser.add_argument("--noise", default="0.0,0.2,1.0", help="noise levels, comma-separated")
     parser.add_argument("--distances", default="1-4,2-10,15-18", help="distance ranges, comma-separated")
+    parser.add_argument("--ga-settings", default="calibrated", help="the base: calibrated or paper-literal")
     args = parser.parse_args()
-    text = experiment_text(args.name, args.seeds, args.sets, args.noise, args.distances)
+    text = experiment_text(args.name, args.seeds, args.sets, args.noise, args.distances, args.ga_settings)
     experiment = parse_experiment(text, args.name, args.name)
     executor = make_executor(args.workers)
     started = time.perf_counter()

@@ -7,7 +7,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from monitorgp.evolve import PAPER, GAParams, Problem, evolve, initial_state, next_generation
+from monitorgp.evolve import (
+    PAPER_LITERAL,
+    GAParams,
+    Problem,
+    evolve,
+    initial_state,
+    next_generation,
+)
 from monitorgp.evolve.operators import (
     crossover,
     initial_population,
@@ -19,7 +26,7 @@ from monitorgp.language import DEFAULT_LANGUAGE, OPCODE_COUNT, GenomeBatch, Op, 
 from monitorgp.sim import TEST_STREAM, Condition, evaluate
 
 CONDITION = Condition(0.2, (2.0, 10.0))
-SMALL = replace(PAPER, population=60, max_generations=25)
+SMALL = replace(PAPER_LITERAL, population=60, max_generations=25)
 
 
 def is_canonical(commands, pointers, length):
@@ -247,7 +254,8 @@ def test_resampled_training_noise_changes_every_generation():
 def test_invalid_parameters_are_refused():
     for bad in (dict(population=1), dict(mutation_rate=-0.1), dict(crossover_rate=1.5),
                 dict(elite_fraction=1.0), dict(training_noise="sometimes"), dict(stagnation_limit=0),
-                dict(replace_weight=0, operand_weight=0, pointer_weight=0, opcode_weight=0)):
+                dict(replace_weight=0, operand_weight=0, pointer_weight=0, opcode_weight=0, insert_weight=0,
+                     delete_weight=0), dict(eva3_share=0.1), dict(training_closeness_scale=0.0)):
         with pytest.raises(ValueError):
             GAParams(**bad)
 
@@ -255,7 +263,7 @@ def test_invalid_parameters_are_refused():
 def test_evolution_learns_to_beat_doing_nothing():
     """Population 200, 100 generations, w = 0.2, 2–10: the best of three seeds (chosen, as in
     the paper, by training fitness) beats doing nothing on 30 fresh test pairs by at least 50."""
-    params = replace(PAPER, population=200, max_generations=100)
+    params = replace(PAPER_LITERAL, population=200, max_generations=100)
     results = [evolve(CONDITION, seed, params) for seed in (1, 2, 3)]
     best = max(results, key=lambda r: r.best_fitness)
     test = CONDITION.trials(0, 30, stream=TEST_STREAM)
@@ -299,3 +307,25 @@ def test_training_fitness_can_be_shaped_but_retests_use_the_model():
     trials = retest(spec, result.best_genome)
     test = CONDITION.trials(0, params.test_pairs, stream=TEST_STREAM)
     assert np.mean([t["fitness"] for t in trials]) == pytest.approx(evaluate(result.best_genome, test).fitness[0])
+
+
+def test_paper_literal_settings_are_spec_section_6():
+    from monitorgp.evolve import PAPER_LITERAL as P
+
+    assert (P.population, P.mutation_rate, P.crossover_rate, P.elite_fraction, P.tournament_size) == (800, 1 / 500, 0.1, 0.1, 2)
+    assert (P.stagnation_limit, P.max_generations, P.training_pairs, P.training_noise) == (120, 1000, 15, "fixed")
+    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0)
+    assert (P.eva3_share, P.training_closeness_scale, P.max_mutation_rate, P.max_crossover_rate) == (0.25, None, 1 / 30, 0.5)
+
+
+def test_calibrated_settings_are_deterministic_and_resumable():
+    from monitorgp.evolve import CALIBRATED
+
+    params = replace(CALIBRATED, population=50, max_generations=20, training_pairs=20)
+    a = evolve(CONDITION, 3, params, threads=1)
+    b = evolve(CONDITION, 3, params, threads=2)
+    assert [r.deterministic() for r in a.logbook] == [r.deterministic() for r in b.logbook]
+    piece = evolve(CONDITION, 3, params, max_new_generations=7)
+    rest = evolve(CONDITION, 3, params, checkpoint=piece.state)
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in a.logbook]
+    assert rest.best_genome == a.best_genome

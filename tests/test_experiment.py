@@ -35,6 +35,8 @@ seeds = 2
 seed = 5
 test_pairs = 12
 
+ga_settings = "paper-literal"
+
 [ga]
 population = 40
 max_generations = 14
@@ -72,8 +74,8 @@ def digest(path):
 # ----------------------------------------------------------------------------- files and presets
 
 
-def test_paper_preset_is_the_specified_study():
-    paper = load_preset("paper")
+def test_paper_literal_preset_is_the_specified_study():
+    paper = load_preset("paper-literal")
     assert paper.noise_levels == (0.0, 0.2, 1.0, 3.0, 5.0)
     assert paper.distance_ranges == ((1.0, 4.0), (2.0, 10.0), (15.0, 18.0))
     assert paper.seeds_per_cell == 10 and len(paper.runs()) == 150
@@ -81,6 +83,16 @@ def test_paper_preset_is_the_specified_study():
     assert (ga.population, ga.mutation_rate, ga.crossover_rate, ga.elite_fraction, ga.tournament_size) == (
         800, 1 / 500, 0.1, 0.1, 2)
     assert (ga.stagnation_limit, ga.max_generations, ga.training_pairs, ga.test_pairs) == (120, 1000, 15, 30)
+
+
+def test_paper_preset_is_the_paper_grid_with_the_calibrated_ga():
+    from monitorgp.evolve import CALIBRATED
+
+    paper, literal = load_preset("paper"), load_preset("paper-literal")
+    assert (paper.noise_levels, paper.distance_ranges, paper.seeds_per_cell, paper.ga.test_pairs) == (
+        literal.noise_levels, literal.distance_ranges, literal.seeds_per_cell, literal.ga.test_pairs)
+    assert paper.ga == CALIBRATED and literal.ga != CALIBRATED
+    assert load_preset("calibration").ga == CALIBRATED
 
 
 def test_quick_preset_loads_and_is_small():
@@ -381,3 +393,12 @@ def test_the_quick_preset_learns_in_every_cell(tmp_path):
     assert all(c.complete for c in cells)
     for c in cells:
         assert c.test_fitness > c.nothing_fitness, c.condition.label()
+
+
+def test_stored_definitions_without_newer_ga_fields_keep_their_old_behaviour():
+    definition = tiny().definition()
+    for field in ("insert_weight", "delete_weight", "eva3_share", "training_closeness_scale"):
+        definition["ga"].pop(field)
+    old = experiment_from_definition(definition)
+    assert (old.ga.insert_weight, old.ga.delete_weight, old.ga.eva3_share, old.ga.training_closeness_scale) == (
+        0.0, 0.0, 0.25, None)

@@ -14,12 +14,12 @@ from dataclasses import replace
 
 import pytest
 
-from monitorgp.evolve import PAPER
+from monitorgp.evolve import PAPER_LITERAL
 from monitorgp.experiment import RunSpec, Store, StoreError, run_stored
 from monitorgp.experiment.store import SCHEMA_VERSION
 from monitorgp.sim import Condition
 
-SPEC = RunSpec(Condition(0.2, (2.0, 10.0)), 9, replace(PAPER, population=60, max_generations=40))
+SPEC = RunSpec(Condition(0.2, (2.0, 10.0)), 9, replace(PAPER_LITERAL, population=60, max_generations=40))
 
 
 def digest(path):

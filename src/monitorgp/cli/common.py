@@ -10,7 +10,7 @@ import typer
 
 from .. import strategies
 from ..config import ConfigError, build, parse_scalar
-from ..evolve import PAPER, GAParams
+from ..evolve import CALIBRATED, GAParams
 from ..language import Genome, ProgramSyntaxError, parse_program
 from ..sim import DEFAULT_PARAMS, SimParams
 
@@ -102,7 +102,7 @@ def load_toml(path: Path) -> dict:
 
 
 def resolve_parameters(
-    config: Path | None, sets: list[str], ga: GAParams = PAPER, sim: SimParams = DEFAULT_PARAMS
+    config: Path | None, sets: list[str], ga: GAParams = CALIBRATED, sim: SimParams = DEFAULT_PARAMS
 ) -> tuple[GAParams, SimParams]:
     """Defaults, then a config file's [ga] and [sim] tables, then ``--set NAME=VALUE``.
 

@@ -22,6 +22,8 @@ def evolve(
     population: int | None = typer.Option(None, "--population", help="Population size (800)."),
     max_generations: int | None = typer.Option(None, "--max-generations", help="Generation limit (1000)."),
     stagnation: int | None = typer.Option(None, "--stagnation", help="Stop after K generations without improvement (120)."),
+    ga_settings: str = typer.Option("calibrated", "--ga-settings",
+                                    help="Base GA settings: calibrated (default) or paper-literal."),
     config: Path | None = typer.Option(None, "--config", help="TOML file with [ga] and [sim] tables."),
     sets: list[str] = typer.Option([], "--set", help="Override any parameter: NAME=VALUE (repeatable)."),
     db: Path = typer.Option(Path("results.db"), "--db", help="SQLite results database."),
@@ -43,7 +45,11 @@ def evolve(
             if value < least:
                 raise UserError(f"{option}: expected an integer of at least {least}, got {value}")
             explicit[name] = value
-    ga, sim = resolve_parameters(config, sets)
+    from ..evolve import GA_SETTINGS
+
+    if ga_settings not in GA_SETTINGS:
+        raise UserError(f"--ga-settings: expected {' or '.join(GA_SETTINGS)}, got {ga_settings!r}")
+    ga, sim = resolve_parameters(config, sets, GA_SETTINGS[ga_settings])
     ga = build(GAParams, explicit, "options", ga)
     check_positive("--checkpoint-every", checkpoint_every)
     if threads is not None:

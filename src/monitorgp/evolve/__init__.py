@@ -1,12 +1,14 @@
 """The genetic algorithm: parameter set, variation operators, generation loop and its state."""
 
 from .loop import Problem, RunResult, evolve, initial_state, next_generation, stop_reason
-from .params import PAPER, GAParams
+from .params import CALIBRATED, GA_SETTINGS, PAPER_LITERAL, GAParams
 from .state import LOG_FIELDS, GAState, LogRow
 
 __all__ = [
     "LOG_FIELDS",
-    "PAPER",
+    "CALIBRATED",
+    "GA_SETTINGS",
+    "PAPER_LITERAL",
     "GAParams",
     "GAState",
     "LogRow",

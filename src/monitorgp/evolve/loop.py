@@ -22,7 +22,7 @@ import numpy as np
 from ..language import Genome, GenomeBatch
 from ..sim import DEFAULT_PARAMS, TRAIN_STREAM, Condition, SimParams, Trials, evaluate
 from .operators import crossover, initial_population, mutate, tournament
-from .params import PAPER, GAParams
+from .params import CALIBRATED, GAParams
 from .state import GAState, LogRow
 
 _GA_DOMAIN = 3
@@ -44,7 +44,7 @@ class Problem:
 
     condition: Condition
     seed: int
-    params: GAParams = PAPER
+    params: GAParams = CALIBRATED
     sim: SimParams = DEFAULT_PARAMS
     threads: int | None = None
     _fixed: Trials | None = field(default=None, repr=False)
@@ -214,7 +214,7 @@ class RunResult:
 def evolve(
     condition: Condition,
     seed: int,
-    params: GAParams = PAPER,
+    params: GAParams = CALIBRATED,
     sim: SimParams = DEFAULT_PARAMS,
     checkpoint: GAState | None = None,
     on_generation: Callable[[GAState, LogRow], None] | None = None,

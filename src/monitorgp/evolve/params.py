@@ -1,4 +1,9 @@
-"""The genetic algorithm's parameter set. Defaults are the paper's values (docs/evolution.md)."""
+"""The genetic algorithm's parameter set.
+
+The defaults are the *calibrated* settings, chosen by experiment (docs/calibration.md) because
+with the paper's settings evolution does not find proportional reduction. The paper's values stay
+reachable as :data:`PAPER_LITERAL` ("paper-literal"); each calibrated default says what it was.
+"""
 
 from __future__ import annotations
 
@@ -16,31 +21,31 @@ class GAParams:
     genome_length: int = 30
     elite_fraction: float = 0.1  # the best 10% are copied unchanged
     tournament_size: int = 2  # tournament selection with replacement for the other 90%
-    mutation_rate: float = 1 / 500  # initial probability, per command, of a mutation
+    mutation_rate: float = 1 / 50  # per command (paper-literal: 1/500)
     crossover_rate: float = 0.1  # initial probability, per individual, of segment crossover
     rate_growth: float = 50.0  # after s stagnant generations, rates × (1 + s / rate_growth)
     max_mutation_rate: float = 1 / 30
     max_crossover_rate: float = 0.5
-    stagnation_limit: int = 120  # stop after this many generations without improvement
+    stagnation_limit: int = 300  # stop after this many generations without improvement (paper: 120)
     max_generations: int = 1000
-    training_pairs: int = 15
+    training_pairs: int = 60  # fixed for the run (paper: 15)
     test_pairs: int = 30
     training_noise: Literal["fixed", "resample"] = "fixed"
     # Relative weights of the mutation kinds: replace the command, raise/lower one operand,
-    # move a handler pointer by one, raise/lower the opcode (0: not used, as in the paper).
+    # move a handler pointer by one, raise/lower the opcode (paper-literal: 0).
     replace_weight: float = 1.0
     operand_weight: float = 1.0
     pointer_weight: float = 1.0
-    opcode_weight: float = 0.0
+    opcode_weight: float = 1.0
     # Linear-GP insertion / deletion: a random command enters at a position, the commands after it
-    # shift one place (the last falls off), or one is removed and a NOP appended (0: not used).
-    insert_weight: float = 0.0
-    delete_weight: float = 0.0
+    # shift one place (the last falls off), or one is removed and a NOP appended (paper-literal: 0).
+    insert_weight: float = 1.0
+    delete_weight: float = 1.0
     initial_nop_share: float = 1 / 11  # probability of NOP in a random command
-    eva3_share: float = 1 / 4  # probability that a random EVA operand is EVA 3 (1/4: uniform)
-    # Search shaping: the closeness scale of the *training* fitness (None: the model's). Retests
-    # and yardsticks always use the model's fitness.
-    training_closeness_scale: float | None = None
+    eva3_share: float = 0.5  # probability that a random EVA operand is EVA 3 (paper-literal: 1/4, uniform)
+    # Search shaping: the closeness scale of the *training* fitness (None: the model's; paper-literal).
+    # Retests, reports and yardsticks always use the model's fitness.
+    training_closeness_scale: float | None = 3.0
 
     def __post_init__(self) -> None:
         if self.population < 2:
@@ -104,4 +109,14 @@ class GAParams:
         )
 
 
-PAPER = GAParams()
+CALIBRATED = GAParams()
+
+#: The paper's GA exactly (SPEC §6): mutation 1/500, 15 fixed training pairs, stop after 120
+#: stagnant generations, the four original mutation kinds, uniform random commands, no shaping.
+PAPER_LITERAL = GAParams(
+    mutation_rate=1 / 500, stagnation_limit=120, training_pairs=15, opcode_weight=0.0, insert_weight=0.0,
+    delete_weight=0.0, eva3_share=0.25, training_closeness_scale=None,
+)
+
+#: Named GA settings (``--ga-settings``, ``ga_settings`` in experiment files).
+GA_SETTINGS = {"calibrated": CALIBRATED, "paper-literal": PAPER_LITERAL}

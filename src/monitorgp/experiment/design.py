@@ -10,8 +10,9 @@ An experiment file is TOML::
     seeds = 10                           # runs per cell
     seed = 1993                          # experiment seed: every run seed derives from it
     test_pairs = 30                      # retest pairs per cell
+    ga_settings = "calibrated"           # or "paper-literal": the base of the [ga] overrides
 
-    [ga]       # any GAParams field (docs/evolution.md); the rest keep their defaults
+    [ga]       # any GAParams field (docs/evolution.md); the rest keep the base settings' values
     [sim]      # any SimParams field (docs/model.md)
 
 Seeds. A cell's run r has the seed ``SeedSequence([seed, w, lo, hi, r])`` (numbers as
@@ -32,12 +33,12 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError, build, to_dict
-from ..evolve import PAPER, GAParams
+from ..evolve import CALIBRATED, GA_SETTINGS, PAPER_LITERAL, GAParams
 from ..sim import DEFAULT_PARAMS, Condition, SimParams
 from .runs import RunSpec
 
 _TEST_DOMAIN = 7
-_EXPERIMENT_FIELDS = ("name", "description", "noise", "distances", "seeds", "seed", "test_pairs")
+_EXPERIMENT_FIELDS = ("name", "description", "noise", "distances", "seeds", "seed", "test_pairs", "ga_settings")
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 
 
@@ -62,7 +63,7 @@ class Experiment:
     distance_ranges: tuple[tuple[float, float], ...]
     seeds_per_cell: int = 10
     seed: int = 1993
-    ga: GAParams = PAPER
+    ga: GAParams = CALIBRATED
     sim: SimParams = DEFAULT_PARAMS
     description: str = ""
     source: str = field(default="", compare=False)
@@ -112,7 +113,9 @@ def experiment_from_definition(definition: dict[str, Any], description: str = ""
         distance_ranges=tuple(tuple(d) for d in definition["distances"]),
         seeds_per_cell=definition["seeds"],
         seed=definition["seed"],
-        ga=build(GAParams, definition["ga"], "stored [ga]"),
+        # Fields a store lacks were added after it was written; PAPER_LITERAL holds the values that
+        # reproduce the behaviour from before they existed (no insertion, uniform EVAs, no shaping).
+        ga=build(GAParams, definition["ga"], "stored [ga]", PAPER_LITERAL),
         sim=build(SimParams, definition["sim"], "stored [sim]"),
         description=description,
     )
@@ -197,7 +200,10 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str) -
     sim_values = data.get("sim", {})
     if not isinstance(sim_values, dict):
         raise _fail(source, "[sim] must be a table")
-    ga = build(GAParams, ga_values, f"{source} [ga]", PAPER)
+    settings = section.get("ga_settings", "calibrated")
+    if settings not in GA_SETTINGS:
+        raise _fail(f"{where}.ga_settings", f"expected one of {', '.join(map(repr, GA_SETTINGS))}, got {settings!r}")
+    ga = build(GAParams, ga_values, f"{source} [ga]", GA_SETTINGS[settings])
     sim = build(SimParams, sim_values, f"{source} [sim]", DEFAULT_PARAMS)
     return Experiment(
         name=name, noise_levels=tuple(float(w) for w in noise), distance_ranges=ranges,
