@@ -329,3 +329,21 @@ def test_calibrated_settings_are_deterministic_and_resumable():
     rest = evolve(CONDITION, 3, params, checkpoint=piece.state)
     assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in a.logbook]
     assert rest.best_genome == a.best_genome
+
+
+def test_final_selection_picks_the_elite_member_best_on_more_training_pairs():
+    from monitorgp.evolve import CALIBRATED
+
+    params = replace(CALIBRATED, population=60, max_generations=15, training_pairs=15, final_selection_pairs=200)
+    plain = evolve(CONDITION, 4, replace(params, final_selection_pairs=0))
+    chosen = evolve(CONDITION, 4, params)
+    assert [r.deterministic() for r in chosen.logbook] == [r.deterministic() for r in plain.logbook]
+    wide = CONDITION.trials(4, 200)
+    problem = Problem(CONDITION, 4, params)
+    top = np.argsort(-plain.state.fitness, kind="stable")[: params.elite_count]
+    candidates = evaluate(GenomeBatch.uniform(plain.state.commands[top], plain.state.pointers[top]), wide,
+                          problem.training_sim).fitness
+    assert chosen.best_fitness == pytest.approx(max(candidates.max(), evaluate(plain.best_genome, wide, problem.training_sim).fitness[0]))
+    assert chosen.best_fitness == pytest.approx(evaluate(chosen.best_genome, wide, problem.training_sim).fitness[0])
+    again = evolve(CONDITION, 4, params, checkpoint=chosen.state)  # finished: selecting again changes nothing
+    assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness

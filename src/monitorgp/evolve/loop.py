@@ -244,4 +244,26 @@ def evolve(
         logbook.append(row)
         if on_generation is not None:
             on_generation(state, row)
+    if reason is not None and params.final_selection_pairs > 0:
+        state = final_selection(problem, state)
     return RunResult(state=state, logbook=logbook, stop_reason=reason)
+
+
+def final_selection(problem: Problem, state: GAState) -> GAState:
+    """The run's result: the best of its final elite on ``final_selection_pairs`` training pairs.
+
+    Scores on the run's few training pairs flatter the programs that happen to fit them; among
+    runs, the one picked by training fitness is then often the one that fits its pairs best, not
+    the best program (a winner's curse). So at the end the elite and the best genome so far are
+    scored on more pairs of the run's training stream (the training pairs first, then fresh ones),
+    and the best there, with that score, is the run's result. Deterministic and idempotent.
+    """
+    p = problem.params
+    top = np.argsort(-state.fitness, kind="stable")[: max(1, p.elite_count)]
+    commands = np.concatenate([state.best_commands[None], state.commands[top]])
+    pointers = np.concatenate([state.best_pointers[None], state.pointers[top]])
+    trials = problem.condition.trials(problem.seed, max(p.final_selection_pairs, p.training_pairs), problem.sim)
+    scores = evaluate(GenomeBatch.uniform(commands, pointers), trials, problem.training_sim, problem.threads).fitness
+    best = int(np.argmax(scores))
+    return replace(state, best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
+                   best_fitness=float(scores[best]), evaluations=state.evaluations + len(scores))

@@ -46,6 +46,9 @@ class GAParams:
     # Search shaping: the closeness scale of the *training* fitness (None: the model's; paper-literal).
     # Retests, reports and yardsticks always use the model's fitness.
     training_closeness_scale: float | None = 3.0
+    # At the end, pick the run's result among its final elite by fitness on this many pairs of
+    # its training stream (0: the best by training fitness, as in the paper).
+    final_selection_pairs: int = 300
 
     def __post_init__(self) -> None:
         if self.population < 2:
@@ -69,6 +72,8 @@ class GAParams:
             raise ValueError(f"stagnation_limit must be at least 1, got {self.stagnation_limit}")
         if self.max_generations < 0:
             raise ValueError(f"max_generations must be non-negative, got {self.max_generations}")
+        if self.final_selection_pairs < 0:
+            raise ValueError(f"final_selection_pairs must be non-negative, got {self.final_selection_pairs}")
         if self.training_pairs < 1 or self.test_pairs < 1:
             raise ValueError("training_pairs and test_pairs must be at least 1")
         if self.training_noise not in TRAINING_NOISE_MODES:
@@ -115,7 +120,7 @@ CALIBRATED = GAParams()
 #: stagnant generations, the four original mutation kinds, uniform random commands, no shaping.
 PAPER_LITERAL = GAParams(
     mutation_rate=1 / 500, stagnation_limit=120, training_pairs=15, opcode_weight=0.0, insert_weight=0.0,
-    delete_weight=0.0, eva3_share=0.25, training_closeness_scale=None,
+    delete_weight=0.0, eva3_share=0.25, training_closeness_scale=None, final_selection_pairs=0,
 )
 
 #: Named GA settings (``--ga-settings``, ``ga_settings`` in experiment files).

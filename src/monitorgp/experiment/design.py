@@ -114,7 +114,8 @@ def experiment_from_definition(definition: dict[str, Any], description: str = ""
         seeds_per_cell=definition["seeds"],
         seed=definition["seed"],
         # Fields a store lacks were added after it was written; PAPER_LITERAL holds the values that
-        # reproduce the behaviour from before they existed (no insertion, uniform EVAs, no shaping).
+        # reproduce the behaviour from before they existed (no insertion, uniform EVAs, no shaping,
+        # no final selection).
         ga=build(GAParams, definition["ga"], "stored [ga]", PAPER_LITERAL),
         sim=build(SimParams, definition["sim"], "stored [sim]"),
         description=description,
