@@ -331,10 +331,11 @@ def test_calibrated_settings_are_deterministic_and_resumable():
     assert rest.best_genome == a.best_genome
 
 
-def test_final_selection_picks_the_elite_member_best_on_more_training_pairs():
+def test_final_selection_picks_the_elite_member_best_on_more_training_pairs_by_the_model_fitness():
     from monitorgp.evolve import CALIBRATED
 
     params = replace(CALIBRATED, population=60, max_generations=15, training_pairs=15, final_selection_pairs=200)
+    assert params.training_closeness_scale is not None  # training is shaped; the selection must not be
     plain = evolve(CONDITION, 4, replace(params, final_selection_pairs=0))
     chosen = evolve(CONDITION, 4, params)
     assert [r.deterministic() for r in chosen.logbook] == [r.deterministic() for r in plain.logbook]
@@ -342,8 +343,10 @@ def test_final_selection_picks_the_elite_member_best_on_more_training_pairs():
     problem = Problem(CONDITION, 4, params)
     top = np.argsort(-plain.state.fitness, kind="stable")[: params.elite_count]
     candidates = evaluate(GenomeBatch.uniform(plain.state.commands[top], plain.state.pointers[top]), wide,
-                          problem.training_sim).fitness
-    assert chosen.best_fitness == pytest.approx(max(candidates.max(), evaluate(plain.best_genome, wide, problem.training_sim).fitness[0]))
-    assert chosen.best_fitness == pytest.approx(evaluate(chosen.best_genome, wide, problem.training_sim).fitness[0])
+                          problem.sim).fitness
+    assert chosen.best_fitness == pytest.approx(max(candidates.max(), evaluate(plain.best_genome, wide, problem.sim).fitness[0]))
+    assert chosen.best_fitness == pytest.approx(evaluate(chosen.best_genome, wide, problem.sim).fitness[0])
+    shaped = evaluate(chosen.best_genome, wide, problem.training_sim).fitness[0]
+    assert shaped != pytest.approx(chosen.best_fitness)
     again = evolve(CONDITION, 4, params, checkpoint=chosen.state)  # finished: selecting again changes nothing
     assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness
