@@ -27,7 +27,9 @@ from monitorgp.sim.policy import run_policy
 from monitorgp.yardsticks import BayesPolicy, clairvoyant_bound, trial_bounds, tune_all
 from monitorgp.yardsticks.baselines import (
     FAMILIES,
+    ONE_DIMENSIONAL_FAMILIES,
     blind,
+    check,
     family_grid,
     moves,
     periodic,
@@ -58,6 +60,7 @@ def test_move_blocks_make_exactly_n_moves(n):
         (periodic(5, 10, 25), "periodic", {"distance": 0.5}),
         (proportional(5, 4, 10, blind=15), "PR", {"c": 0.5}),
         (blind(18), "no monitoring", {}),
+        (check(5, 20, 10), "check", {}),
     ],
 )
 def test_baseline_programs_are_read_as_their_family(candidate, family, constants):
@@ -128,14 +131,27 @@ def test_a_known_distance_needs_no_reading():
 
 @pytest.mark.parametrize("condition", [Condition(0.2, (2, 10)), Condition(1.0, (1, 4)), Condition(5.0, (2, 10))],
                          ids=lambda c: c.label())
-def test_bayes_policy_is_at_least_as_good_as_every_tuned_baseline(condition):
+def test_bayes_policy_is_at_least_as_good_as_every_one_dimensional_baseline(condition):
     test = condition.trials(11, 300, stream=TEST_STREAM)
     bayes = np.array(run_bayes(test, condition.distance).trial_fitness)
     for b in tune_all(condition.trials(12, 150), test, distance=condition.distance):
+        if b.family not in ONE_DIMENSIONAL_FAMILIES:
+            continue
         baseline = evaluate(parse_program(b.program), test).measure("fitness")[0]
         difference = bayes - baseline
         standard_error = difference.std(ddof=1) / math.sqrt(len(difference))
         assert difference.mean() + 2 * standard_error >= 0, (b.family, difference.mean(), standard_error)
+
+
+def test_check_looks_aside_for_a_noise_free_cue_and_beats_the_one_dimensional_optimum_at_short_range():
+    """Seen / not seen at 45° does not depend on w, so a tuned check scores the same at every noise level."""
+    program = parse_program(check(5, 8, 10).text)
+    scores = [evaluate(program, Condition(w, (1, 4)).trials(11, 300, stream=TEST_STREAM)).fitness[0] for w in (0.2, 1.0, 5.0)]
+    assert max(scores) - min(scores) < 1e-9
+    test = Condition(1.0, (1, 4)).trials(11, 300, stream=TEST_STREAM)
+    difference = (evaluate(program, test).measure("fitness")[0]
+                  - np.array(run_bayes(test, (1, 4)).trial_fitness))
+    assert difference.mean() - 3 * difference.std(ddof=1) / math.sqrt(len(difference)) > 0
 
 
 @pytest.mark.parametrize("condition", [Condition(0.0, (2, 10)), Condition(0.2, (2, 10)), Condition(1.0, (15, 18))],

@@ -15,7 +15,7 @@ import numpy as np
 
 from .. import strategies
 from ..sim import DEFAULT_PARAMS, Condition, Pairs, SimParams, Trials, evaluate
-from .baselines import FAMILIES, TunedBaseline, tune_all
+from .baselines import FAMILIES, ONE_DIMENSIONAL_FAMILIES, TunedBaseline, tune_all
 from .bayes import BayesPolicy, Bounds, bounds, run_bayes
 from .clairvoyant import clairvoyant_bound, trial_bounds
 
@@ -95,5 +95,5 @@ def cell_yardsticks(
     )
 
 
-__all__ = ["FAMILIES", "SIMULATION_STREAM", "BayesPolicy", "Bounds", "CellYardsticks", "TunedBaseline",
+__all__ = ["FAMILIES", "ONE_DIMENSIONAL_FAMILIES", "SIMULATION_STREAM", "BayesPolicy", "Bounds", "CellYardsticks", "TunedBaseline",
            "cell_yardsticks", "clairvoyant_bound", "concat", "run_bayes", "trial_bounds", "tune_all"]

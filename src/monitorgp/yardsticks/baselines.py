@@ -8,7 +8,11 @@ grid order) and the winner is scored on the test pairs.
 * ``PR(c, t, R)``: face the goal; up to R times: read, stop if ≤ t, move c·⌊reading⌋;
 * ``DPR(c, b, t, R)``: as PR, plus a fixed move b after every reading;
 * ``blind(m)``: face the goal, move m, stop;
-* ``blind-then-PR(m, c, t, R)``: a blind approach of m, then PR(c, t, R).
+* ``blind-then-PR(m, c, t, R)``: a blind approach of m, then PR(c, t, R);
+* ``check(m, s, R)``: face the goal, move m; up to R times: look 45° aside, stop if the obstacle
+  is seen there at all (a reading below 10), look back, move s. On the goal's normal a diagonal ray
+  meets the obstacle only within half its size of the face, and seen / not seen does not depend on
+  the noise, so this family is the noise-free rival of PR at short range (docs/calibration.md).
 
 Distances are in MOVEs of one step (0.1 by default); thresholds t ∈ {0, 0.1, …}.
 """
@@ -23,7 +27,10 @@ import numpy as np
 from ..language import GenomeBatch, format_program, parse_program
 from ..sim import DEFAULT_PARAMS, SimParams, Trials, evaluate
 
-FAMILIES = ("periodic", "PR", "DPR", "blind", "blind-then-PR")
+FAMILIES = ("periodic", "PR", "DPR", "blind", "blind-then-PR", "check")
+# Families that only read straight ahead at the goal: the one-dimensional reduction the Bayes policy
+# is optimal for. ``check`` looks aside, outside it, and can beat the Bayes policy (docs/yardsticks.md).
+ONE_DIMENSIONAL_FAMILIES = ("periodic", "PR", "DPR", "blind", "blind-then-PR")
 
 
 def _factors(n: int, limit: int) -> list[int] | None:
@@ -92,6 +99,12 @@ def proportional(k: int, t: int, readings: int, fixed: int = 0, blind: int = 0) 
     return Candidate(family, parameters, _program(lines))
 
 
+def check(s: int, readings: int, blind: int = 0) -> Candidate:
+    lines = ["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), "TURNLEFT", "MONITOR EVA 3",
+             "IF EVA 3 <= 10.0 THEN STOP", "TURNRIGHT", *moves(s)]
+    return Candidate("check", {"m": blind / 10, "s": s / 10, "readings": readings}, _program(lines))
+
+
 def blind(m: int) -> Candidate:
     return Candidate("blind", {"m": m / 10}, _program(["SETCOURSEGOAL", *moves(m)]) if m else _program(["SETCOURSEGOAL"]))
 
@@ -115,6 +128,9 @@ def family_grid(family: str, distance: tuple[float, float], step: float = 0.1) -
         lengths = range(5, int(np.floor(lo / step)) + 1, 5)
         return [proportional(k, t, r, blind=m) for m in lengths for k in range(1, 11)
                 for t in range(0, 21, 2) for r in (5, 10)]
+    if family == "check":
+        lengths = range(0, int(np.floor(lo / step)) + 1, 5)
+        return [check(s, min(1000, int(np.ceil((reach - m) / s)) + 2), m) for m in lengths for s in range(1, 11)]
     raise ValueError(f"unknown baseline family {family!r} (known: {', '.join(FAMILIES)})")
 
 
