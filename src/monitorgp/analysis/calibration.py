@@ -58,6 +58,7 @@ class CellVerdict:
     pr_baseline: float
     nothing: float
     threshold: float
+    check_baseline: float  # the noise-free rival of PR at short range (docs/yardsticks.md)
     runs: list[RunVerdict] = field(default_factory=list)
 
     @property
@@ -96,6 +97,7 @@ def judge_cell(store: Store, experiment_id: int, experiment: Experiment, cell_in
     train = concat([cell.condition.trials(experiment.run_seed(cell, r), ga.training_pairs, sim)
                     for r in range(experiment.seeds_per_cell)])
     baseline = tune("PR", train, test, sim, cell.condition.distance, threads=1)
+    check = tune("check", train, test, sim, cell.condition.distance, threads=1)
     from .. import strategies
     from ..sim import evaluate
 
@@ -122,7 +124,7 @@ def judge_cell(store: Store, experiment_id: int, experiment: Experiment, cell_in
             good_enough=record.test_fitness >= threshold,
             reads_once=bool(np.mean(counts == 1) >= 0.5), leak=leak,
         ))
-    return CellVerdict(cell.condition, baseline.test_fitness, nothing, threshold, verdicts)
+    return CellVerdict(cell.condition, baseline.test_fitness, nothing, threshold, check.test_fitness, verdicts)
 
 
 def judge(store: Store, experiment_id: int, experiment: Experiment) -> list[CellVerdict]:
@@ -138,6 +140,7 @@ def verdict_rows(verdicts: list[CellVerdict]) -> list[dict[str, Any]]:
             "seeds_succeeding": v.successes, "seeds": len(v.runs),
             "best_strategy": best.strategy, "best_readings": round(best.readings, 2),
             "best_test": round(best.test_fitness, 1), "pr_baseline": round(v.pr_baseline, 1),
-            "threshold": round(v.threshold, 1), "nothing": round(v.nothing, 1), "leaks": v.leaks,
+            "threshold": round(v.threshold, 1), "nothing": round(v.nothing, 1),
+            "check_baseline": round(v.check_baseline, 1), "leaks": v.leaks,
         })
     return rows
