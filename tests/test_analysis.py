@@ -334,6 +334,31 @@ def test_report_files_and_markdown(report_dir):
     assert any(html_module.escape(text) in page for text in shown)
 
 
+def test_report_counts_strategy_families_over_all_runs(report_dir):
+    from monitorgp.analysis.report import analyse_study, family_counts
+    from monitorgp.analysis.summary import select_experiment
+    from monitorgp.experiment import Store
+
+    markdown = (report_dir / "out" / "summary.md").read_text()
+    assert "## Strategy families among all runs" in markdown
+    with Store.open(report_dir / "r.db", readonly=True) as store:
+        experiment_id, experiment = select_experiment(store)
+        study = analyse_study(store, experiment_id, experiment)
+        counts = family_counts(study)
+        assert [n for _, _, n in counts] == [3, 3, 3, 3]
+        by_cell = {cell.index: cell for cell in experiment.cells()}
+        for (label, families, _), cell in zip(counts, study.cells):
+            assert f"| {label} | 3 | {families['no monitoring']} |" in markdown
+            test = by_cell[cell.index].condition.trials(experiment.test_seed(by_cell[cell.index]), 20, experiment.sim,
+                                                        stream=TEST_STREAM)
+            sensorless = 0
+            for index, _, record in store.experiment_runs(experiment_id):
+                if index == cell.index:
+                    traced = trace(parse_program(record.best_program), test, experiment.sim)
+                    sensorless += all(t.measures["readings"] == 0 for t in traced)
+            assert families["no monitoring"] == sensorless, label
+
+
 def find_browser():
     for name in ("chromium", "chromium-browser", "google-chrome"):
         path = shutil.which(name)

@@ -20,6 +20,7 @@ from ..language import parse_program
 from ..sim import TEST_STREAM, trace
 from . import figures, paper
 from .stats import Anova, Hypothesis, hypotheses, two_way_anova
+from .strategy import FAMILIES as STRATEGY_FAMILIES
 from .strategy import StrategyReading, read_strategy
 from .summary import CellSummary, summarize
 
@@ -178,6 +179,23 @@ def _measure_rows(study: StudyAnalysis) -> list[list[str]]:
     return rows
 
 
+def family_counts(study: StudyAnalysis) -> list[tuple[str, dict[str, int], int]]:
+    """Per cell: how many of its finished runs' best programs show each strategy family, and how many runs."""
+    out = []
+    for c in study.cells:
+        runs = [r for r in study.runs if r["cell"] == c.index]
+        out.append((c.condition.label(), {f: sum(f in r["families"] for r in runs) for f in STRATEGY_FAMILIES}, len(runs)))
+    return out
+
+
+def _family_rows(study: StudyAnalysis) -> list[list[str]]:
+    return [[label, str(n)] + [str(counts[f]) for f in STRATEGY_FAMILIES] for label, counts, n in family_counts(study)]
+
+
+FAMILY_NOTE = ("Every finished run's best program, read on the cell's test pairs: how many runs show each strategy "
+               "family (a program can show several, e.g. DPR and passes beside).")
+
+
 YARDSTICK_HEADER = ["cell", "nothing", "best baseline", "evolved", "Bayes policy", "Bayes gap ≤", "clairvoyant",
                     "evolved share"]
 
@@ -203,6 +221,7 @@ YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseli
                   "clairvoyant bound no program can beat. The evolved share is (evolved − nothing) / (Bayes − nothing).")
 
 
+FAMILY_HEADER = ["cell", "runs", *STRATEGY_FAMILIES]
 MEASURE_HEADER = ["cell", "runs", "train", "test", "nothing", "readings", "monitoring cost", "% under PR",
                   "PR constant", "strategy"]
 
@@ -219,6 +238,9 @@ def write_markdown(study: StudyAnalysis, path: Path) -> Path:
     lines += ["", "## Measures of each cell's best program on its test pairs", "",
               "| " + " | ".join(MEASURE_HEADER) + " |", "|" + "---|" * len(MEASURE_HEADER)]
     lines += ["| " + " | ".join(r) + " |" for r in _measure_rows(study)]
+    lines += ["", "## Strategy families among all runs", "", FAMILY_NOTE, "",
+              "| " + " | ".join(FAMILY_HEADER) + " |", "|" + "---|" * len(FAMILY_HEADER)]
+    lines += ["| " + " | ".join(r) + " |" for r in _family_rows(study)]
     lines += ["", "## Yardsticks", ""]
     if study.yardsticks:
         lines += [YARDSTICK_NOTE, "", "| " + " | ".join(YARDSTICK_HEADER) + " |", "|" + "---|" * len(YARDSTICK_HEADER)]
@@ -290,6 +312,8 @@ def write_html(study: StudyAnalysis, path: Path, made: dict[str, Path]) -> Path:
     parts.append("<h2>Measures</h2><p>Each cell's best program on the cell's test pairs; <em>nothing</em> is the fitness "
                  "of doing nothing on the same pairs.</p>")
     parts.append(_html_table(MEASURE_HEADER, _measure_rows(study)))
+    parts.append(f"<h2>Strategy families among all runs</h2><p>{esc(FAMILY_NOTE)}</p>")
+    parts.append(_html_table(FAMILY_HEADER, _family_rows(study)))
     parts.append("<h2>Yardsticks</h2>")
     if study.yardsticks:
         parts.append(f"<p>{esc(YARDSTICK_NOTE)}</p>")
