@@ -347,7 +347,7 @@ def test_report_counts_strategy_families_over_all_runs(report_dir):
         counts = family_counts(study)
         assert [n for _, _, n in counts] == [3, 3, 3, 3]
         by_cell = {cell.index: cell for cell in experiment.cells()}
-        for (label, families, _), cell in zip(counts, study.cells):
+        for (label, families, _), cell in zip(counts, study.cells, strict=True):
             assert f"| {label} | 3 | {families['no monitoring']} |" in markdown
             test = by_cell[cell.index].condition.trials(experiment.test_seed(by_cell[cell.index]), 20, experiment.sim,
                                                         stream=TEST_STREAM)

@@ -95,6 +95,16 @@ def test_paper_preset_is_the_paper_grid_with_the_calibrated_ga():
     assert load_preset("calibration").ga == CALIBRATED
 
 
+def test_the_replication_sensitivity_experiment_is_the_paper_grid_with_a_larger_obstacle():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "obstacle3" / "experiment.toml"
+    sensitivity, paper = parse_experiment(path.read_text(), str(path), "obstacle3"), load_preset("paper")
+    assert (sensitivity.noise_levels, sensitivity.distance_ranges, sensitivity.ga) == (
+        paper.noise_levels, paper.distance_ranges, paper.ga)
+    assert sensitivity.sim.obstacle_size == 3.0 and paper.sim.obstacle_size == 1.0
+
+
 def test_quick_preset_loads_and_is_small():
     quick = load_preset("quick")
     assert len(quick.runs()) <= 40 and quick.ga.population <= 400
