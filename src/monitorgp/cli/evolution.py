@@ -21,7 +21,7 @@ def evolve(
     seed: int = typer.Option(0, "--seed", "-s", help="Run seed: training pairs, noise, GA."),
     population: int | None = typer.Option(None, "--population", help="Population size (800)."),
     max_generations: int | None = typer.Option(None, "--max-generations", help="Generation limit (1000)."),
-    stagnation: int | None = typer.Option(None, "--stagnation", help="Stop after K generations without improvement (120)."),
+    stagnation: int | None = typer.Option(None, "--stagnation", help="Stop after K generations without improvement (calibrated 300, paper-literal 120)."),
     ga_settings: str = typer.Option("calibrated", "--ga-settings",
                                     help="Base GA settings: calibrated (default) or paper-literal."),
     config: Path | None = typer.Option(None, "--config", help="TOML file with [ga] and [sim] tables."),

@@ -53,6 +53,10 @@ class Problem:
         if self.params.training_noise == "resample":
             return self.condition.trials(self.seed, self.params.training_pairs, self.sim,
                                          TRAIN_STREAM, noise_stream=RESAMPLE_BASE + generation)
+        return self.fixed_trials()
+
+    def fixed_trials(self) -> Trials:
+        """The run's training pairs with its fixed noise (noise stream 0), built once."""
         if self._fixed is None:
             self._fixed = self.condition.trials(self.seed, self.params.training_pairs, self.sim)
         return self._fixed
@@ -79,10 +83,8 @@ class Problem:
             best = int(np.argmax(fitness))
             return best, float(fitness[best]), 0
         pool = np.argsort(-fitness, kind="stable")[:CHAMPION_POOL]
-        if self._fixed is None:
-            self._fixed = self.condition.trials(self.seed, self.params.training_pairs, self.sim)
         batch = GenomeBatch.uniform(commands[pool], pointers[pool])
-        fixed = evaluate(batch, self._fixed, self.training_sim, self.threads).fitness
+        fixed = evaluate(batch, self.fixed_trials(), self.training_sim, self.threads).fitness
         best = int(np.argmax(fixed))
         return int(pool[best]), float(fixed[best]), len(pool)
 
