@@ -10,6 +10,7 @@ import pytest
 from monitorgp.evolve import (
     PAPER_LITERAL,
     GAParams,
+    GAState,
     Problem,
     evolve,
     initial_state,
@@ -255,7 +256,8 @@ def test_invalid_parameters_are_refused():
     for bad in (dict(population=1), dict(mutation_rate=-0.1), dict(crossover_rate=1.5),
                 dict(elite_fraction=1.0), dict(training_noise="sometimes"), dict(stagnation_limit=0),
                 dict(replace_weight=0, operand_weight=0, pointer_weight=0, opcode_weight=0, insert_weight=0,
-                     delete_weight=0), dict(eva3_share=0.1), dict(training_closeness_scale=0.0)):
+                     delete_weight=0), dict(eva3_share=0.1), dict(training_closeness_scale=0.0),
+                dict(reading_niche_fraction=0.9), dict(reading_niche_fraction=-0.1)):
         with pytest.raises(ValueError):
             GAParams(**bad)
 
@@ -350,3 +352,45 @@ def test_final_selection_picks_the_elite_member_best_on_more_training_pairs_by_t
     assert shaped != pytest.approx(chosen.best_fitness)
     again = evolve(CONDITION, 4, params, checkpoint=chosen.state)  # finished: selecting again changes nothing
     assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness
+
+
+def test_reading_niche_keeps_the_best_reading_driven_genomes_beside_the_elite():
+    from monitorgp.evolve import CALIBRATED
+
+    params = replace(CALIBRATED, population=200, max_generations=12, training_pairs=15, reading_niche_fraction=0.05)
+    problem = Problem(CONDITION, 0, params)  # a seed whose first population holds a reading-driven genome
+    state, _ = initial_state(problem)
+    kept_niche = 0
+    for _ in range(10):
+        order = np.argsort(-state.fitness, kind="stable")
+        elite = list(order[: params.elite_count])
+        outside = [i for i in order[params.elite_count :] if state.reading_driven[i] >= 0.5]
+        expected = elite + outside[: params.reading_niche_count]
+        new, _ = next_generation(problem, state)
+        for j, i in enumerate(expected):  # copied unchanged, at the front
+            assert np.array_equal(new.commands[j], state.commands[i]) and new.fitness[j] == state.fitness[i]
+        kept_niche += len(expected) - len(elite)
+        state = new
+    assert kept_niche > 0  # the niche was not empty, so the test tested something
+    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.training_sim)
+    assert np.array_equal(state.reading_driven, (fresh.measure("pr_distance") > 0).mean(axis=1))  # cached = fresh
+    whole = evolve(CONDITION, 0, params)
+    piece = evolve(CONDITION, 0, params, max_new_generations=5)
+    rest = evolve(CONDITION, 0, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in whole.logbook]
+    assert rest.best_genome == whole.best_genome
+
+
+def test_a_checkpoint_without_reading_driven_shares_reads_back_as_zeros():
+    import json
+
+    state, _ = initial_state(Problem(CONDITION, 9, SMALL))
+    data = state.to_bytes()
+    size = int.from_bytes(data[:4], "little")
+    header = json.loads(data[4 : 4 + size])
+    assert np.array_equal(GAState.from_bytes(data).reading_driven, state.reading_driven)
+    del header["arrays"]["reading_driven"]  # as written before the niche existed
+    head = json.dumps(header).encode()
+    old = GAState.from_bytes(len(head).to_bytes(4, "little") + head + data[4 + size :])
+    assert np.array_equal(old.fitness, state.fitness) and not old.reading_driven.any()
+    assert len(old.reading_driven) == len(old.fitness)

@@ -412,3 +412,19 @@ def test_stored_definitions_without_newer_ga_fields_keep_their_old_behaviour():
     old = experiment_from_definition(definition)
     assert (old.ga.insert_weight, old.ga.delete_weight, old.ga.eva3_share, old.ga.training_closeness_scale) == (
         0.0, 0.0, 0.25, None)
+
+
+def test_a_setting_added_later_leaves_the_keys_of_stored_runs_unchanged_while_it_is_neutral():
+    from dataclasses import replace
+
+    from monitorgp.config import build
+    from monitorgp.evolve import CALIBRATED, GAParams
+    from monitorgp.experiment import RunSpec
+    from monitorgp.sim import Condition
+
+    neutral = RunSpec(Condition(0.2, (2.0, 10.0)), 5, CALIBRATED)
+    assert "reading_niche_fraction" not in neutral.definition()["ga"]  # the definition as before it existed
+    assert build(GAParams, neutral.definition()["ga"], "ga") == CALIBRATED
+    niche = RunSpec(Condition(0.2, (2.0, 10.0)), 5, replace(CALIBRATED, reading_niche_fraction=0.05))
+    assert niche.definition()["ga"]["reading_niche_fraction"] == 0.05
+    assert build(GAParams, niche.definition()["ga"], "ga") == niche.params

@@ -129,11 +129,19 @@ def parse_scalar(text: str) -> Any:
     return text.strip()
 
 
+#: Field metadata of a setting added after stores existed: ``to_dict`` leaves it out while it has
+#: its default (neutral) value, so that the definitions, and so the keys, of runs stored before it
+#: existed stay the same and those runs are still found and resumed.
+OMIT_IF_DEFAULT = {"omit_if_default": True}
+
+
 def to_dict(obj: Any) -> dict[str, Any]:
     """A dataclass as plain JSON-ready values (nested dataclasses become tables)."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
+        if f.metadata.get("omit_if_default") and value == f.default:
+            continue
         if dataclasses.is_dataclass(value):
             value = to_dict(value)
         elif isinstance(value, tuple):

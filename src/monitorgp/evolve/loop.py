@@ -67,9 +67,11 @@ class Problem:
         scale = self.params.training_closeness_scale
         return self.sim if scale is None else replace(self.sim, closeness_scale=scale)
 
-    def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> np.ndarray:
+    def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> tuple[np.ndarray, np.ndarray]:
+        """(training fitness, share of trials moved by a reading) of each genome: see GAState.reading_driven."""
         batch = GenomeBatch.uniform(commands, pointers)
-        return evaluate(batch, self.training_trials(generation), self.training_sim, self.threads).fitness
+        result = evaluate(batch, self.training_trials(generation), self.training_sim, self.threads)
+        return result.fitness, (result.measure("pr_distance") > 0).mean(axis=1)
 
     def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray) -> tuple[int, float, int]:
         """(index, training fitness, evaluations) of the generation's best individual.
@@ -112,15 +114,30 @@ def initial_state(problem: Problem) -> tuple[GAState, LogRow]:
     rng = generation_rng(problem.seed, 0)
     commands, pointers = initial_population(rng, p.population, p.genome_length,
                                             problem.sim.language, p.command_distribution)
-    fitness = problem.fitness(commands, pointers, 0)
+    fitness, reading_driven = problem.fitness(commands, pointers, 0)
     best, best_fitness, extra = problem.champion(commands, pointers, fitness)
     state = GAState(
         generation=0, commands=commands, pointers=pointers, fitness=fitness,
         best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
         best_fitness=best_fitness, best_generation=0, stagnation=0,
-        evaluations=len(fitness) + extra,
+        evaluations=len(fitness) + extra, reading_driven=reading_driven,
     )
     return state, _row(state, p, len(fitness) + extra, time.perf_counter() - started, 0)
+
+
+def survivors(params: GAParams, state: GAState) -> np.ndarray:
+    """Indices of the individuals copied unchanged into the next generation.
+
+    The elite (the best by fitness) and, if the GA keeps a reading niche, the best of the other
+    genomes that move by a range reading on at least half the training trials.
+    """
+    order = np.argsort(-state.fitness, kind="stable")
+    elites = order[: params.elite_count]
+    if params.reading_niche_count == 0:
+        return elites
+    rest = order[params.elite_count :]
+    niche = rest[state.reading_driven[rest] >= 0.5][: params.reading_niche_count]
+    return np.concatenate([elites, niche])
 
 
 def _keys(commands: np.ndarray, pointers: np.ndarray) -> list[bytes]:
@@ -135,8 +152,7 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
     rng = generation_rng(problem.seed, g)
     mutation_rate, crossover_rate = p.rates(state.stagnation)
 
-    order = np.argsort(-state.fitness, kind="stable")
-    elites = order[: p.elite_count]
+    elites = survivors(p, state)
     parents = tournament(rng, state.fitness, p.population - len(elites), p.tournament_size)
     commands = state.commands[parents].copy()
     pointers = state.pointers[parents].copy()
@@ -150,20 +166,21 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         # Same training noise every generation: a genome's fitness never changes, so elites and
         # unvaried copies keep their parent's value, and so does a varied genome that is
         # identical to one of the last generation.
-        fitness = np.concatenate([state.fitness[elites], state.fitness[parents]])
+        source = np.concatenate([elites, parents])
         todo = np.concatenate([np.zeros(len(elites), dtype=bool), changed])
         if todo.any():
-            known = dict(zip(_keys(state.commands, state.pointers), state.fitness, strict=True))
+            known = {key: i for i, key in enumerate(_keys(state.commands, state.pointers))}
             for i in np.flatnonzero(todo):
-                value = known.get(all_commands[i].tobytes() + all_pointers[i].tobytes())
-                if value is not None:
-                    fitness[i] = value
+                index = known.get(all_commands[i].tobytes() + all_pointers[i].tobytes())
+                if index is not None:
+                    source[i] = index
                     todo[i] = False
+        fitness, reading_driven = state.fitness[source], state.reading_driven[source]
         if todo.any():
-            fitness[todo] = problem.fitness(all_commands[todo], all_pointers[todo], g)
+            fitness[todo], reading_driven[todo] = problem.fitness(all_commands[todo], all_pointers[todo], g)
         evaluated = int(todo.sum())
     else:
-        fitness = problem.fitness(all_commands, all_pointers, g)
+        fitness, reading_driven = problem.fitness(all_commands, all_pointers, g)
         evaluated = len(fitness)
 
     best, best_fitness, extra = problem.champion(all_commands, all_pointers, fitness)
@@ -176,7 +193,7 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         best_fitness=best_fitness if improved else state.best_fitness,
         best_generation=g if improved else state.best_generation,
         stagnation=0 if improved else state.stagnation + 1,
-        evaluations=state.evaluations + evaluated,
+        evaluations=state.evaluations + evaluated, reading_driven=reading_driven,
     )
     return new, _row(new, p, evaluated, time.perf_counter() - started, state.stagnation)
 

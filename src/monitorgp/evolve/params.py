@@ -7,8 +7,10 @@ reachable as :data:`PAPER_LITERAL` ("paper-literal"); each calibrated default sa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
+
+from ..config import OMIT_IF_DEFAULT
 
 TRAINING_NOISE_MODES = ("fixed", "resample")
 
@@ -20,6 +22,12 @@ class GAParams:
     population: int = 800
     genome_length: int = 30
     elite_fraction: float = 0.1  # the best 10% are copied unchanged
+    # A niche for reading-driven movement: besides the elite, this share of the population is the
+    # best of the genomes that move by a range reading (inside a LOOP EVA 3 whose count came from
+    # a reading) on at least half the training trials, copied unchanged. Coupling a reading to
+    # movement is the hard step (SPEC §9): its first forms score below the blind approaches that
+    # lead early, and without a niche they die out (0: no niche, as in the paper).
+    reading_niche_fraction: float = field(default=0.0, metadata=OMIT_IF_DEFAULT)
     tournament_size: int = 2  # tournament selection with replacement for the other 90%
     mutation_rate: float = 1 / 50  # per command (paper-literal: 1/500)
     crossover_rate: float = 0.1  # initial probability, per individual, of segment crossover
@@ -57,6 +65,9 @@ class GAParams:
             raise ValueError(f"genome_length must be at least 1, got {self.genome_length}")
         if not 0 <= self.elite_fraction < 1:
             raise ValueError(f"elite_fraction must be in [0, 1), got {self.elite_fraction}")
+        if not 0 <= self.reading_niche_fraction < 1 - self.elite_fraction:
+            raise ValueError("reading_niche_fraction must be in [0, 1 - elite_fraction), "
+                             f"got {self.reading_niche_fraction}")
         if self.tournament_size < 1:
             raise ValueError(f"tournament_size must be at least 1, got {self.tournament_size}")
         for name in ("mutation_rate", "crossover_rate", "max_mutation_rate", "max_crossover_rate",
@@ -98,6 +109,10 @@ class GAParams:
     @property
     def elite_count(self) -> int:
         return int(round(self.elite_fraction * self.population))
+
+    @property
+    def reading_niche_count(self) -> int:
+        return int(round(self.reading_niche_fraction * self.population))
 
     def rates(self, stagnation: int) -> tuple[float, float]:
         """(mutation, crossover) rates after ``stagnation`` generations without improvement.

@@ -33,12 +33,21 @@ class GAState:
     best_generation: int  # generation in which the best was found
     stagnation: int  # generations since the best last improved
     evaluations: int  # genome evaluations (each over all training pairs) so far
+    # (population,) share of the training trials on which each individual takes more than one
+    # range reading (what the reading_driven niche of GAParams.reading_niche_fraction selects on).
+    # A checkpoint written before it existed reads back as all zeros.
+    reading_driven: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.reading_driven is None:
+            object.__setattr__(self, "reading_driven", np.zeros(len(self.fitness)))
 
     @property
     def best_genome(self) -> Genome:
         return Genome(self.best_commands, self.best_pointers)
 
-    _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers")
+    _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers", "reading_driven")
+    _OPTIONAL = ("reading_driven",)
 
     def to_bytes(self) -> bytes:
         """Self-describing bytes: a JSON header, then the zlib-compressed arrays."""
@@ -69,6 +78,8 @@ class GAState:
             payload = zlib.decompress(data[4 + size :])
             values = dict(header["scalars"])
             for name in cls._ARRAYS:
+                if name in cls._OPTIONAL and name not in header["arrays"]:
+                    continue
                 spec = header["arrays"][name]
                 if spec["dtype"] not in ("<i8", "<f8"):
                     raise ValueError(f"bad dtype {spec['dtype']!r}")
