@@ -418,13 +418,17 @@ def test_a_setting_added_later_leaves_the_keys_of_stored_runs_unchanged_while_it
     from dataclasses import replace
 
     from monitorgp.config import build
-    from monitorgp.evolve import CALIBRATED, GAParams
+    from monitorgp.evolve import CALIBRATED, PAPER_LITERAL, GAParams
     from monitorgp.experiment import RunSpec
+    from monitorgp.experiment.store import definition_key
     from monitorgp.sim import Condition
 
-    neutral = RunSpec(Condition(0.2, (2.0, 10.0)), 5, CALIBRATED)
-    assert "reading_niche_fraction" not in neutral.definition()["ga"]  # the definition as before it existed
-    assert build(GAParams, neutral.definition()["ga"], "ga") == CALIBRATED
-    niche = RunSpec(Condition(0.2, (2.0, 10.0)), 5, replace(CALIBRATED, reading_niche_fraction=0.05))
-    assert niche.definition()["ga"]["reading_niche_fraction"] == 0.05
-    assert build(GAParams, niche.definition()["ga"], "ga") == niche.params
+    condition = Condition(0.2, (2.0, 10.0))
+    before = RunSpec(condition, 5, replace(CALIBRATED, reading_niche_fraction=0.0))  # behaves as before the niche
+    assert "reading_niche_fraction" not in before.definition()["ga"]  # so its definition, and key, are as then
+    # A stored definition is read on top of PAPER_LITERAL: the missing field means "no niche".
+    assert build(GAParams, before.definition()["ga"], "stored", PAPER_LITERAL) == before.params
+    calibrated = RunSpec(condition, 5, CALIBRATED)
+    assert calibrated.definition()["ga"]["reading_niche_fraction"] == CALIBRATED.reading_niche_fraction > 0
+    assert build(GAParams, calibrated.definition()["ga"], "stored", PAPER_LITERAL) == CALIBRATED
+    assert definition_key(calibrated.definition()) != definition_key(before.definition())

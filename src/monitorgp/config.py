@@ -129,10 +129,15 @@ def parse_scalar(text: str) -> Any:
     return text.strip()
 
 
-#: Field metadata of a setting added after stores existed: ``to_dict`` leaves it out while it has
-#: its default (neutral) value, so that the definitions, and so the keys, of runs stored before it
-#: existed stay the same and those runs are still found and resumed.
-OMIT_IF_DEFAULT = {"omit_if_default": True}
+def added_later(neutral: Any) -> dict[str, Any]:
+    """Field metadata of a setting added after stores existed, with the value that behaves as before.
+
+    ``to_dict`` leaves the field out while it has that value, so the definitions (and so the
+    keys) of runs stored before it existed stay the same and those runs are still found and
+    resumed; a definition read back without it must give it the neutral value (stored GA
+    definitions are read on top of PAPER_LITERAL, which has it).
+    """
+    return {"neutral": neutral}
 
 
 def to_dict(obj: Any) -> dict[str, Any]:
@@ -140,7 +145,7 @@ def to_dict(obj: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
-        if f.metadata.get("omit_if_default") and value == f.default:
+        if "neutral" in f.metadata and value == f.metadata["neutral"]:
             continue
         if dataclasses.is_dataclass(value):
             value = to_dict(value)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ..config import OMIT_IF_DEFAULT
+from ..config import added_later
 
 TRAINING_NOISE_MODES = ("fixed", "resample")
 
@@ -26,8 +26,8 @@ class GAParams:
     # best of the genomes that move by a range reading (inside a LOOP EVA 3 whose count came from
     # a reading) on at least half the training trials, copied unchanged. Coupling a reading to
     # movement is the hard step (SPEC §9): its first forms score below the blind approaches that
-    # lead early, and without a niche they die out (0: no niche, as in the paper).
-    reading_niche_fraction: float = field(default=0.0, metadata=OMIT_IF_DEFAULT)
+    # lead early, and without a niche they die out (paper-literal: 0, no niche).
+    reading_niche_fraction: float = field(default=0.05, metadata=added_later(0.0))
     tournament_size: int = 2  # tournament selection with replacement for the other 90%
     mutation_rate: float = 1 / 50  # per command (paper-literal: 1/500)
     crossover_rate: float = 0.1  # initial probability, per individual, of segment crossover
@@ -132,10 +132,12 @@ class GAParams:
 CALIBRATED = GAParams()
 
 #: The paper's GA exactly (SPEC §6): mutation 1/500, 15 fixed training pairs, stop after 120
-#: stagnant generations, the four original mutation kinds, uniform random commands, no shaping.
+#: stagnant generations, the four original mutation kinds, uniform random commands, no shaping,
+#: no niche.
 PAPER_LITERAL = GAParams(
     mutation_rate=1 / 500, stagnation_limit=120, training_pairs=15, opcode_weight=0.0, insert_weight=0.0,
     delete_weight=0.0, eva3_share=0.25, training_closeness_scale=None, final_selection_pairs=0,
+    reading_niche_fraction=0.0,
 )
 
 #: Named GA settings (``--ga-settings``, ``ga_settings`` in experiment files).
