@@ -115,7 +115,7 @@ def experiment_from_definition(definition: dict[str, Any], description: str = ""
         seed=definition["seed"],
         # Fields a store lacks were added after it was written; PAPER_LITERAL holds the values that
         # reproduce the behaviour from before they existed (no insertion, uniform EVAs, no shaping,
-        # no final selection).
+        # no final selection, no reading niche).
         ga=build(GAParams, definition["ga"], "stored [ga]", PAPER_LITERAL),
         sim=build(SimParams, definition["sim"], "stored [sim]"),
         description=description,
