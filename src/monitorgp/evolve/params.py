@@ -28,7 +28,7 @@ class GAParams:
     # movement is the hard step (SPEC §9): its first forms score below the blind approaches that
     # lead early, and without a niche they die out (paper-literal: 0, no niche).
     reading_niche_fraction: float = field(default=0.05, metadata=added_later(0.0))
-    tournament_size: int = 2  # tournament selection with replacement for the other 90%
+    tournament_size: int = 2  # tournament selection with replacement for the rest of the population
     mutation_rate: float = 1 / 50  # per command (paper-literal: 1/500)
     crossover_rate: float = 0.1  # initial probability, per individual, of segment crossover
     rate_growth: float = 50.0  # after s stagnant generations, rates × (1 + s / rate_growth)
