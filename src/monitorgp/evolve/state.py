@@ -33,9 +33,10 @@ class GAState:
     best_generation: int  # generation in which the best was found
     stagnation: int  # generations since the best last improved
     evaluations: int  # genome evaluations (each over all training pairs) so far
-    # (population,) share of the training trials on which each individual takes more than one
-    # range reading (what the reading_driven niche of GAParams.reading_niche_fraction selects on).
-    # A checkpoint written before it existed reads back as all zeros.
+    # (population,) share of the training trials on which each individual moves by a range reading
+    # (inside a LOOP EVA 3 whose count came from a reading): what the niche of
+    # GAParams.reading_niche_fraction selects on. A checkpoint written before it existed reads
+    # back as all zeros.
     reading_driven: np.ndarray | None = None
 
     def __post_init__(self) -> None:
