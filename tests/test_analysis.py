@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 import math
 import os
 import shutil
@@ -19,7 +20,7 @@ from monitorgp.analysis.program import describe, liveness, move_dependence, simp
 from monitorgp.analysis.stats import hypotheses, two_way_anova
 from monitorgp.analysis.strategy import read_strategy
 from monitorgp.language import format_program, parse_program, random_batch
-from monitorgp.sim import TEST_STREAM, evaluate, make_trials, trace
+from monitorgp.sim import DEFAULT_PARAMS, SMALL_OBSTACLE, TEST_STREAM, evaluate, make_trials, trace
 
 TRIALS = make_trials(3, 25, (1, 18), 1.0)
 STEPS = 7  # column of "steps" in the measures
@@ -135,7 +136,9 @@ CONDITIONS = [(0.2, (2, 10)), (1.0, (2, 10)), (0.0, (1, 4)), (3.0, (15, 18))]
     ],
 )
 def test_each_reference_strategy_is_read_as_what_it_is(w, distance, name, expected, constants):
-    reading = read_strategy(strategies.load(name), make_trials(7, 40, distance, w, stream=TEST_STREAM))
+    # The shipped check and pass_beside are written for the small obstacle (their files say so).
+    sim = SMALL_OBSTACLE if name in ("check", "pass_beside") else DEFAULT_PARAMS
+    reading = read_strategy(strategies.load(name), make_trials(7, 40, distance, w, sim, stream=TEST_STREAM), sim)
     assert reading.families == expected
     for label in reading.labels:
         assert label.confidence >= 0.9
@@ -357,6 +360,27 @@ def test_report_counts_strategy_families_over_all_runs(report_dir):
                     traced = trace(parse_program(record.best_program), test, experiment.sim)
                     sensorless += all(t.measures["readings"] == 0 for t in traced)
             assert families["no monitoring"] == sensorless, label
+
+
+def test_report_marks_each_cell_by_the_one_agreement_rule(report_dir):
+    from monitorgp.analysis import paper
+    from monitorgp.analysis.report import agreement_text, analyse_study
+    from monitorgp.analysis.summary import select_experiment
+    from monitorgp.experiment import Store
+
+    markdown = (report_dir / "out" / "summary.md").read_text()
+    with Store.open(report_dir / "r.db", readonly=True) as store:
+        experiment_id, experiment = select_experiment(store)
+        study = analyse_study(store, experiment_id, experiment)
+    agreeing = 0
+    for cell in study.cells:
+        reading = study.strategies[cell.index]
+        agrees = paper.agrees(paper.reader_class(reading.families), cell.condition.noise, cell.condition.distance)
+        agreeing += agrees
+        assert f"{'✓' if agrees else '✗'} {reading.text}" in markdown
+    assert agreement_text(study).startswith(f"{agreeing} of 4 cells agree with Table 1")
+    assert agreement_text(study) in markdown
+    assert html.escape(agreement_text(study)) in (report_dir / "out" / "report.html").read_text()
 
 
 def find_browser():

@@ -102,7 +102,13 @@ def test_the_replication_sensitivity_experiment_is_the_paper_grid_with_a_larger_
     sensitivity, paper = parse_experiment(path.read_text(), str(path), "obstacle3"), load_preset("paper")
     assert (sensitivity.noise_levels, sensitivity.distance_ranges, sensitivity.ga) == (
         paper.noise_levels, paper.distance_ranges, paper.ga)
-    assert sensitivity.sim.obstacle_size == 3.0 and paper.sim.obstacle_size == 1.0
+    # It was run when the small-obstacle model was the default: only the obstacle's size differs from it.
+    from dataclasses import replace
+
+    from monitorgp.sim import DEFAULT_PARAMS, SMALL_OBSTACLE
+
+    assert sensitivity.sim == replace(SMALL_OBSTACLE, obstacle_size=3.0)
+    assert paper.sim == DEFAULT_PARAMS and load_preset("paper", model="small-obstacle").sim == SMALL_OBSTACLE
 
 
 def test_quick_preset_loads_and_is_small():

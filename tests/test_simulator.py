@@ -11,6 +11,7 @@ from conftest import ops, program, run
 from monitorgp.language import parse_program, random_batch
 from monitorgp.sim import (
     DEFAULT_PARAMS,
+    SMALL_OBSTACLE,
     SimParams,
     evaluate,
     fixed_trials,
@@ -90,7 +91,9 @@ def test_reading_with_nothing_ahead_is_the_sensor_range_even_with_noise():
 
 
 def test_diagonal_ray_sees_the_obstacle_only_close_to_the_face():
-    near, far = run("SETCOURSEGOAL; TURNLEFT; MONITOR EVA 3", distances=[0.3, 0.7])
+    # On the 1 × 1 obstacle with the goal in the middle of its face, the diagonal ray meets the face
+    # only within 0.5 of it (tests/test_model.py covers goals off the middle).
+    near, far = run("SETCOURSEGOAL; TURNLEFT; MONITOR EVA 3", distances=[0.3, 0.7], params=SMALL_OBSTACLE)
     assert near.monitoring_points[0]["value"] == pytest.approx(0.3 * math.sqrt(2), abs=1e-12)
     assert far.monitoring_points[0]["value"] == DEFAULT_PARAMS.sensor_range
 
@@ -280,17 +283,18 @@ def test_sliding_along_a_face_keeps_contact_without_new_hits():
 
 def test_passing_beside_the_obstacle_is_no_hit():
     (t,) = run(program("SETCOURSEGOAL; TURNLEFT; TURNLEFT; " + "MOVE; " * 6 +
-                       "TURNRIGHT; TURNRIGHT; LOOP 10 TIMES; LOOP 5 TIMES; MOVE"), distances=2.0)
+                       "TURNRIGHT; TURNRIGHT; LOOP 10 TIMES; LOOP 5 TIMES; MOVE"), distances=2.0,
+               params=SMALL_OBSTACLE)
     assert t.measures["hits"] == 0
     assert t.measures["distance_travelled"] == pytest.approx(5.6)
 
 
 def test_grazing_a_corner_diagonally_is_no_hit():
     # From (1.0, 0.0) heading 225° the path passes exactly through the corner (0.5, -0.5).
-    trials = fixed_trials(place_pairs([0.5], [0], [5]))
+    trials = fixed_trials(place_pairs([0.5], [0], [5], SMALL_OBSTACLE), params=SMALL_OBSTACLE)
     from monitorgp.sim import trace
 
-    (t,) = trace(parse_program(program("LOOP 10 TIMES; MOVE")), trials)
+    (t,) = trace(parse_program(program("LOOP 10 TIMES; MOVE")), trials, SMALL_OBSTACLE)
     assert t.measures["hits"] == 0
     assert t.measures["distance_travelled"] == pytest.approx(1.0)
 

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from monitorgp import strategies
-from monitorgp.sim import DEFAULT_PARAMS, make_trials, trace
+from monitorgp.sim import DEFAULT_PARAMS, SMALL_OBSTACLE, SimParams, make_trials, trace
 
 STEP = DEFAULT_PARAMS.step_length
+SPREAD_MODEL = SimParams(obstacle_size=5.0, goal_spread=0.9)
 
 
 def moves_after_each_reading(trial):
@@ -24,8 +25,8 @@ def moves_after_each_reading(trial):
     return out
 
 
-def traced(name, w=0.2, distance=(2, 10), count=40, seed=3):
-    return trace(strategies.load(name), make_trials(seed, count, distance, w))
+def traced(name, w=0.2, distance=(2, 10), count=40, seed=3, params=DEFAULT_PARAMS):
+    return trace(strategies.load(name), make_trials(seed, count, distance, w, params), params)
 
 
 def test_every_strategy_file_has_a_description():
@@ -73,7 +74,8 @@ def test_periodic_moves_a_fixed_distance_between_readings():
 
 @pytest.mark.parametrize("w", [0.2, 5.0])
 def test_check_looks_aside_and_stops_when_the_obstacle_is_seen(w):
-    for t in traced("check", w=w):
+    """On the small obstacle, with the goal in the middle of its face, the cue is exact and close."""
+    for t in traced("check", w=w, params=SMALL_OBSTACLE):
         readings = t.monitoring_points
         assert all(p["heading"] == (t.goal_direction + 1) % 8 for p in readings)
         seen = [p for p in readings if p["value"] < DEFAULT_PARAMS.sensor_range]
@@ -81,6 +83,25 @@ def test_check_looks_aside_and_stops_when_the_obstacle_is_seen(w):
         # Seeing or not does not depend on the noise: never a hit, and it stops within 0.5.
         assert t.measures["hits"] == 0
         assert t.measures["final_distance"] <= 0.5 + 1e-9
+
+
+@pytest.mark.parametrize("w", [0.2, 5.0])
+def test_check_stops_at_first_sight_within_the_goals_distance_to_the_edge_it_looks_at(w):
+    """With the goal anywhere on a 5 × 5 face (the default model), where the cue fires varies with it."""
+    half = SPREAD_MODEL.obstacle_size / 2
+    finals = []
+    for t in traced("check", w=w, count=60, params=SPREAD_MODEL):
+        readings = t.monitoring_points
+        # It stops at the first reading ≤ 10 (a far face seen through heavy noise can read more).
+        assert all(p["value"] > 10.0 for p in readings[:-1])
+        goal, start = np.array(t.goal), np.array(t.start)
+        normal = (start - goal) / t.start_distance
+        tangent = np.array([-normal[1], normal[0]])
+        to_edge = half + float(goal @ tangent)  # TURNLEFT looks towards −tangent: that edge
+        if t.measures["hits"] == 0 and t.measures["end_reason"] == "stop":
+            assert t.measures["final_distance"] <= to_edge + 1e-9
+            finals.append(t.measures["final_distance"])
+    assert len(finals) >= 40 and np.ptp(finals) > 1.0  # a spread of stopping points, not one
 
 
 def test_monitor_once_reads_once_and_moves_in_proportion():
@@ -100,7 +121,8 @@ def test_blind_approach_never_reads_and_moves_a_fixed_distance():
 
 @pytest.mark.parametrize("w", [0.0, 5.0])
 def test_pass_beside_never_hits_and_passes_at_the_side(w):
-    for t in traced("pass_beside", w=w):
+    """The shipped program steps clear of the small obstacle (a 5 × 5 one needs a step of 4.8)."""
+    for t in traced("pass_beside", w=w, params=SMALL_OBSTACLE):
         assert t.measures["monitors"] == 0
         assert t.measures["hits"] == 0
         # The whole forward leg runs 0.6 to the side of the goal's normal.

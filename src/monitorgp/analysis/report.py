@@ -137,8 +137,27 @@ def write_figures(study: StudyAnalysis, out: Path) -> dict[str, Path]:
     return made
 
 
+def cell_agreement(study: StudyAnalysis, cell) -> bool | None:
+    """Whether the cell's best program agrees with Table 1 by the one rule of :mod:`.paper`
+    (None: no finished run yet, or not a cell of the paper)."""
+    reading = study.strategies.get(cell.index)
+    if reading is None:
+        return None
+    return paper.agrees(paper.reader_class(reading.families), cell.condition.noise, cell.condition.distance)
+
+
+def agreement_text(study: StudyAnalysis) -> str:
+    verdicts = [cell_agreement(study, c) for c in study.cells]
+    judged = [v for v in verdicts if v is not None]
+    if not judged:
+        return "No cell of the paper's Table 1 has a finished run yet."
+    return (f"{sum(judged)} of {len(judged)} cells agree with Table 1 in strategy class (✓): proportional "
+            "(PR, DPR, PR², with a blind or sideways start), check, no monitoring or periodic; the marks "
+            "'monitors once' and 'passes beside' are not part of the rule (monitorgp.analysis.paper).")
+
+
 def _table1(study: StudyAnalysis) -> tuple[list[str], list[list[tuple[str, str]]]]:
-    """Header and rows of the strategy table: (ours, paper's) per cell."""
+    """Header and rows of the strategy table: (ours, paper's) per cell; ours marked ✓ / ✗ by the agreement rule."""
     e = study.experiment
     header = ["distance"] + [f"w = {w:g}" for w in e.noise_levels]
     rows = []
@@ -148,6 +167,9 @@ def _table1(study: StudyAnalysis) -> tuple[list[str], list[list[tuple[str, str]]
         for cell in study.cells[r * per_row:(r + 1) * per_row]:
             reading = study.strategies.get(cell.index)
             ours = "not run yet" if reading is None else reading.text
+            agrees = cell_agreement(study, cell)
+            if agrees is not None:
+                ours = ("✓ " if agrees else "✗ ") + ours
             if reading is not None and cell.finished < cell.runs:
                 ours += f" ({cell.finished}/{cell.runs} runs)"
             row.append((ours, paper.TABLE_1.get((cell.condition.noise, cell.condition.distance), "")))
@@ -230,7 +252,7 @@ def write_markdown(study: StudyAnalysis, path: Path) -> Path:
     e = study.experiment
     lines = [f"# {e.name}: results", "", e.description or "", "", _status_text(study), ""]
     header, rows = _table1(study)
-    lines += ["## Strategy of each cell's best program (ours / paper's Table 1)", "",
+    lines += ["## Strategy of each cell's best program (ours / paper's Table 1)", "", agreement_text(study), "",
               "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for row in rows:
         cells = [row[0][0]] + [f"{ours} / {theirs}" if theirs else ours for ours, theirs in row[1:]]
@@ -302,6 +324,7 @@ def write_html(study: StudyAnalysis, path: Path, made: dict[str, Path]) -> Path:
     header, rows = _table1(study)
     parts.append("<h2>Strategy of each cell's best program</h2><p>Ours (the run with the best training fitness, read by "
                  "the strategy reader), and in italics the paper's Table 1 entry.</p>")
+    parts.append(f"<p>{esc(agreement_text(study))}</p>")
     head = "".join(f"<th>{esc(h)}</th>" for h in header)
     body = ""
     for row in rows:

@@ -197,7 +197,8 @@ def movement_law(readings: Sequence[Reading], step: float, scaled: bool) -> Labe
 def _passes_beside(t: TrialTrace, half: float) -> bool:
     """Most of the progress towards the goal's face is made to the side of the obstacle.
 
-    In the goal's frame (along = distance from the face plane, side = offset from the normal), a
+    In the face's frame (along = distance from the face plane, side = offset from the obstacle's
+    centre line, which is the goal's normal only when the goal sits in the middle of its face), a
     MOVE that lowers ``along`` while |side| > half is a move beside the obstacle; a program that
     makes at least half its progress (and at least half a unit of it) that way aims beside.
     """
@@ -210,7 +211,8 @@ def _passes_beside(t: TrialTrace, half: float) -> bool:
         if e["op"] != "MOVE":
             continue
         dx, dy = e["x"] - t.goal[0], e["y"] - t.goal[1]
-        along, side = dx * nx + dy * ny, -dx * ny + dy * nx
+        # The obstacle is centred on the origin: its centre line is the normal through (0, 0).
+        along, side = dx * nx + dy * ny, -e["x"] * ny + e["y"] * nx
         gain = along_before - along
         if gain > 1e-12:
             progress += gain

@@ -13,6 +13,7 @@ from ..sim import TEST_STREAM, Condition
 from .common import (
     DISTANCE_OPTION,
     JSON_OPTION,
+    MODEL_OPTION,
     NOISE_OPTION,
     PROGRAM_ARGUMENT,
     UserError,
@@ -20,6 +21,7 @@ from .common import (
     check_noise,
     check_positive,
     load_program,
+    model_params,
     parse_distance,
 )
 from .experiments import DEFAULT_DB, _open_store
@@ -33,6 +35,7 @@ def analyze(
     pairs: int = typer.Option(100, "--pairs", "-n", help="Trials to read the strategy from."),
     seed: int = typer.Option(0, "--seed", "-s", help="Seed of the (test-stream) trials."),
     as_json: bool = JSON_OPTION,
+    model: str = MODEL_OPTION,
 ) -> None:
     """Read a program's strategy: labels with constants and confidence, effective program, measures."""
     from ..analysis.program import describe
@@ -42,12 +45,13 @@ def analyze(
     condition = Condition(noise, parse_distance(distance))
     check_positive("--pairs", pairs)
     genome = load_program(program)
-    reading = read_strategy(genome, condition.trials(seed, pairs, stream=TEST_STREAM))
+    sim = model_params(model)
+    reading = read_strategy(genome, condition.trials(seed, pairs, sim, stream=TEST_STREAM), sim)
     analysis = describe(genome)
     if as_json:
         out = reading.as_dict() | {
             "program": analysis.original, "noise": noise, "distance": list(condition.distance),
-            "pairs": pairs, "seed": seed, "removed_commands": analysis.removed,
+            "pairs": pairs, "seed": seed, "model": model, "removed_commands": analysis.removed,
             "moves": [{"index": m.index, "segment": str(m.segment), "kind": m.kind} for m in analysis.moves],
         }
         typer.echo(json.dumps(_finite(out), indent=2))

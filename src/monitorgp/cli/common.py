@@ -12,7 +12,7 @@ from .. import strategies
 from ..config import ConfigError, build, parse_scalar
 from ..evolve import CALIBRATED, GAParams
 from ..language import Genome, ProgramSyntaxError, parse_program
-from ..sim import DEFAULT_PARAMS, SimParams
+from ..sim import DEFAULT_PARAMS, MODELS, SimParams
 
 app = typer.Typer(
     add_completion=False,
@@ -28,6 +28,7 @@ PROGRAM_ARGUMENT = typer.Argument(..., help="Program file (.mgp) or a reference 
 NOISE_OPTION = typer.Option(0.2, "--noise", "-w", help="Sensor noise w (variance = w·distance).")
 DISTANCE_OPTION = typer.Option("2-10", "--distance", "-d", help="Start distance D or range LO-HI.")
 JSON_OPTION = typer.Option(False, "--json", help="Print one JSON object.")
+MODEL_OPTION = typer.Option("default", "--model", help=f"Named model ({', '.join(MODELS)}): the base of the simulator parameters.")
 
 
 class UserError(Exception):
@@ -56,6 +57,13 @@ def check_noise(noise: float) -> float:
     if not (math.isfinite(noise) and noise >= 0):
         raise UserError(f"--noise: expected a non-negative number w, got {noise:g}")
     return noise
+
+
+def model_params(name: str) -> SimParams:
+    """The ``--model`` named ``name``."""
+    if name not in MODELS:
+        raise UserError(f"--model: expected one of {', '.join(MODELS)}, got {name!r}")
+    return MODELS[name]
 
 
 def check_positive(option: str, value: int) -> int:

@@ -11,7 +11,16 @@ from rich.console import Console
 from ..config import build, to_dict
 from ..evolve import GAParams
 from ..sim import Condition
-from .common import UserError, app, check_noise, check_positive, parse_distance, resolve_parameters
+from .common import (
+    MODEL_OPTION,
+    UserError,
+    app,
+    check_noise,
+    check_positive,
+    model_params,
+    parse_distance,
+    resolve_parameters,
+)
 
 
 @app.command()
@@ -31,6 +40,7 @@ def evolve(
     test_seed: int = typer.Option(0, "--test-seed", help="Seed of the condition's test pairs."),
     threads: int | None = typer.Option(None, "--threads", help="Evaluator threads (default: all cores)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object at the end."),
+    model: str = MODEL_OPTION,
 ) -> None:
     """Evolve a monitoring strategy for one condition; resumes an interrupted run."""
     from ..experiment import RunSpec, Store, StoreError, run_stored
@@ -49,7 +59,7 @@ def evolve(
 
     if ga_settings not in GA_SETTINGS:
         raise UserError(f"--ga-settings: expected {' or '.join(GA_SETTINGS)}, got {ga_settings!r}")
-    ga, sim = resolve_parameters(config, sets, GA_SETTINGS[ga_settings])
+    ga, sim = resolve_parameters(config, sets, GA_SETTINGS[ga_settings], model_params(model))
     ga = build(GAParams, explicit, "options", ga)
     check_positive("--checkpoint-every", checkpoint_every)
     if threads is not None:

@@ -28,11 +28,11 @@ def _open_store(db: Path, create: bool = True, readonly: bool = False):
         raise UserError(str(exc)) from None
 
 
-def _resolve_experiment(spec: str):
+def _resolve_experiment(spec: str, model: str | None = None):
     from ..experiment import resolve
 
     try:
-        return resolve(spec)
+        return resolve(spec, model)
     except ConfigError as exc:
         raise UserError(str(exc)) from None
 
@@ -120,14 +120,14 @@ def print_summary(console: Console, experiment, cells) -> None:
 
 
 def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: str | None,
-                           listen: str, checkpoint_every: int, quiet: bool):
+                           listen: str, checkpoint_every: int, quiet: bool, model: str | None = None):
     """Shared by ``experiment`` and ``reproduce``: run, then return (store, id, experiment)."""
     from ..experiment import ExecutorError, Store, StoreError, make_executor, run_experiment
 
     if workers is not None:
         check_positive("--workers", workers)
     check_positive("--checkpoint-every", checkpoint_every)
-    experiment = _resolve_experiment(spec)
+    experiment = _resolve_experiment(spec, model)
     try:
         Store.check(db)  # refuse a bad store before starting workers; writes nothing
     except StoreError as exc:
@@ -158,6 +158,7 @@ _SCHEDULER = typer.Option(None, "--scheduler",
                           help="Dask scheduler address tcp://HOST:PORT, or 'local' to start a LocalCluster.")
 _LISTEN = typer.Option("127.0.0.1", "--listen", help="Interface a LocalCluster's scheduler listens on.")
 _CHECKPOINT = typer.Option(10, "--checkpoint-every", help="Generations between checkpoints.")
+_EXPERIMENT_MODEL = typer.Option(None, "--model", help="Named model (default, small-obstacle): replaces the experiment file's model.")
 
 
 @app.command()
@@ -169,12 +170,13 @@ def experiment(
     listen: str = _LISTEN,
     checkpoint_every: int = _CHECKPOINT,
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No live display."),
+    model: str | None = _EXPERIMENT_MODEL,
 ) -> None:
     """Run every (cell, seed) of an experiment; resumes, skipping finished runs."""
     from ..analysis.summary import summarize
 
     store, experiment_id, design = run_experiment_command(spec, db, workers, scheduler, listen,
-                                                          checkpoint_every, quiet)
+                                                          checkpoint_every, quiet, model)
     with store:
         print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
 
@@ -188,6 +190,7 @@ def reproduce(
     scheduler: str | None = _SCHEDULER,
     listen: str = _LISTEN,
     checkpoint_every: int = _CHECKPOINT,
+    model: str | None = _EXPERIMENT_MODEL,
 ) -> None:
     """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report."""
     from ..analysis.summary import summarize
@@ -197,7 +200,7 @@ def reproduce(
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} exists and is not a directory")
     store, experiment_id, design = run_experiment_command("quick" if quick else "paper", db, workers,
-                                                          scheduler, listen, checkpoint_every, False)
+                                                          scheduler, listen, checkpoint_every, False, model)
     with store:
         print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
         compute_yardsticks(store, design.name, workers, scheduler)

@@ -12,10 +12,11 @@ from rich.table import Table
 
 from .. import strategies
 from ..language import format_program, random_genome
-from ..sim import DEFAULT_PARAMS, evaluate, make_trials, trace
+from ..sim import evaluate, make_trials, trace
 from .common import (
     DISTANCE_OPTION,
     JSON_OPTION,
+    MODEL_OPTION,
     NOISE_OPTION,
     PROGRAM_ARGUMENT,
     UserError,
@@ -23,6 +24,7 @@ from .common import (
     check_noise,
     check_positive,
     load_program,
+    model_params,
     parse_distance,
 )
 
@@ -37,22 +39,24 @@ def simulate(
     as_json: bool = JSON_OPTION,
     with_trace: bool = typer.Option(False, "--trace", help="Include every executed command."),
     plot: Path | None = typer.Option(None, "--plot", help="Write a PNG of the paths and readings."),
+    model: str = MODEL_OPTION,
 ) -> None:
     """Run a program on N seeded pairs and report each trial and the mean fitness."""
+    sim = model_params(model)
     check_noise(noise)
     lo_hi = parse_distance(distance)
     check_positive("--pairs", pairs)
     genome = load_program(program)
     if plot is not None and plot.suffix.lower() != ".png":
         raise UserError(f"--plot: expected a file name ending in .png, got {str(plot)!r}")
-    trials = make_trials(seed, pairs, lo_hi, noise, DEFAULT_PARAMS)
-    traced = trace(genome, trials, DEFAULT_PARAMS)
-    fitness = float(evaluate(genome, trials, DEFAULT_PARAMS).fitness[0])
+    trials = make_trials(seed, pairs, lo_hi, noise, sim)
+    traced = trace(genome, trials, sim)
+    fitness = float(evaluate(genome, trials, sim).fitness[0])
     if plot is not None:
         from ..analysis.trajectories import plot_trials
 
         try:
-            plot_trials(traced, str(plot), title=f"{program}: w={noise:g}, d={distance}, seed {seed}")
+            plot_trials(traced, str(plot), title=f"{program}: w={noise:g}, d={distance}, seed {seed}", params=sim)
         except OSError as exc:
             raise UserError(f"--plot: cannot write {str(plot)!r} ({exc.strerror or exc})") from None
     text = format_program(genome)
@@ -62,6 +66,7 @@ def simulate(
             "noise": noise,
             "distance": list(lo_hi),
             "seed": seed,
+            "model": model,
             "mean_fitness": fitness,
             "trials": [_trial_json(t, with_trace) for t in traced],
         }

@@ -12,11 +12,13 @@ from ..sim import TEST_STREAM, Condition
 from .common import (
     DISTANCE_OPTION,
     JSON_OPTION,
+    MODEL_OPTION,
     NOISE_OPTION,
     UserError,
     app,
     check_noise,
     check_positive,
+    model_params,
     parse_distance,
 )
 from .experiments import _SCHEDULER, _WORKERS, DEFAULT_DB, _open_store
@@ -31,6 +33,7 @@ def baselines(
     test_pairs: int = typer.Option(30, "--test-pairs", help="Test pairs the winners are scored on."),
     test_seed: int = typer.Option(0, "--test-seed", help="Seed of the test pairs."),
     as_json: bool = JSON_OPTION,
+    model: str = MODEL_OPTION,
 ) -> None:
     """Tune every baseline family on training pairs; print the best of each with its program."""
     from .. import strategies
@@ -38,18 +41,19 @@ def baselines(
     from ..yardsticks import trial_bounds, tune_all
     from ..yardsticks.clairvoyant import clairvoyant_bound  # noqa: F401  (documented alongside)
 
+    sim = model_params(model)
     check_noise(noise)
     condition = Condition(noise, parse_distance(distance))
     check_positive("--pairs", pairs)
     check_positive("--test-pairs", test_pairs)
-    train = condition.trials(seed, pairs)
-    test = condition.trials(test_seed, test_pairs, stream=TEST_STREAM)
-    tuned = tune_all(train, test, distance=condition.distance)
-    nothing = float(evaluate(strategies.load("nothing"), test).fitness[0])
-    bound = float(trial_bounds(test).mean())
+    train = condition.trials(seed, pairs, sim)
+    test = condition.trials(test_seed, test_pairs, sim, stream=TEST_STREAM)
+    tuned = tune_all(train, test, sim, distance=condition.distance)
+    nothing = float(evaluate(strategies.load("nothing"), test, sim).fitness[0])
+    bound = float(trial_bounds(test, sim).mean())
     if as_json:
         typer.echo(json.dumps({
-            "noise": noise, "distance": list(condition.distance), "training_pairs": pairs, "seed": seed,
+            "noise": noise, "distance": list(condition.distance), "model": model, "training_pairs": pairs, "seed": seed,
             "test_pairs": test_pairs, "test_seed": test_seed, "nothing": nothing, "clairvoyant_bound": bound,
             "families": [{"family": b.family, "parameters": b.parameters, "program": b.program,
                           "train_fitness": b.train_fitness, "test_fitness": b.test_fitness,

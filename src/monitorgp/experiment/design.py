@@ -11,6 +11,7 @@ An experiment file is TOML::
     seed = 1993                          # experiment seed: every run seed derives from it
     test_pairs = 30                      # retest pairs per cell
     ga_settings = "calibrated"           # or "paper-literal": the base of the [ga] overrides
+    model = "default"                    # or "small-obstacle": the base of the [sim] overrides
 
     [ga]       # any GAParams field (docs/evolution.md); the rest keep the base settings' values
     [sim]      # any SimParams field (docs/model.md)
@@ -34,11 +35,12 @@ import numpy as np
 
 from ..config import ConfigError, build, to_dict
 from ..evolve import CALIBRATED, GA_SETTINGS, PAPER_LITERAL, GAParams
-from ..sim import DEFAULT_PARAMS, Condition, SimParams
+from ..sim import DEFAULT_PARAMS, MODELS, STORED_BASE, Condition, SimParams
 from .runs import RunSpec
 
 _TEST_DOMAIN = 7
-_EXPERIMENT_FIELDS = ("name", "description", "noise", "distances", "seeds", "seed", "test_pairs", "ga_settings")
+_EXPERIMENT_FIELDS = ("name", "description", "noise", "distances", "seeds", "seed", "test_pairs", "ga_settings",
+                      "model")
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 
 
@@ -117,7 +119,8 @@ def experiment_from_definition(definition: dict[str, Any], description: str = ""
         # reproduce the behaviour from before they existed (no insertion, uniform EVAs, no shaping,
         # no final selection, no reading niche).
         ga=build(GAParams, definition["ga"], "stored [ga]", PAPER_LITERAL),
-        sim=build(SimParams, definition["sim"], "stored [sim]"),
+        # Likewise for the model: STORED_BASE is the model stores were written with before a field existed.
+        sim=build(SimParams, definition["sim"], "stored [sim]", STORED_BASE),
         description=description,
     )
 
@@ -157,8 +160,12 @@ def _positive_int(value: Any, where: str, least: int = 1) -> int:
     return value
 
 
-def experiment_from_dict(data: dict[str, Any], source: str, default_name: str) -> Experiment:
-    """Validate a parsed experiment file; every mistake names the file and the field."""
+def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
+                         model: str | None = None) -> Experiment:
+    """Validate a parsed experiment file; every mistake names the file and the field.
+
+    ``model`` (``--model``) replaces the file's ``model``: the base its [sim] table changes.
+    """
     unknown = sorted(set(data) - {"experiment", "ga", "sim"})
     if unknown:
         raise _fail(source, f"unknown table [{unknown[0]}] (expected [experiment], [ga], [sim])")
@@ -205,14 +212,20 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str) -
     if settings not in GA_SETTINGS:
         raise _fail(f"{where}.ga_settings", f"expected one of {', '.join(map(repr, GA_SETTINGS))}, got {settings!r}")
     ga = build(GAParams, ga_values, f"{source} [ga]", GA_SETTINGS[settings])
-    sim = build(SimParams, sim_values, f"{source} [sim]", DEFAULT_PARAMS)
+    if model is None:
+        model = section.get("model", "default")
+        if model not in MODELS:
+            raise _fail(f"{where}.model", f"expected one of {', '.join(map(repr, MODELS))}, got {model!r}")
+    elif model not in MODELS:
+        raise ConfigError(f"--model: expected one of {', '.join(MODELS)}, got {model!r}")
+    sim = build(SimParams, sim_values, f"{source} [sim]", MODELS[model])
     return Experiment(
         name=name, noise_levels=tuple(float(w) for w in noise), distance_ranges=ranges,
         seeds_per_cell=seeds, seed=seed, ga=ga, sim=sim, description=description, source=source,
     )
 
 
-def load_experiment(path: str | Path) -> Experiment:
+def load_experiment(path: str | Path, model: str | None = None) -> Experiment:
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -220,10 +233,10 @@ def load_experiment(path: str | Path) -> Experiment:
         raise ConfigError(f"{path}: no such experiment file") from None
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    return parse_experiment(data, str(path), path.stem)
+    return parse_experiment(data, str(path), path.stem, model)
 
 
-def parse_experiment(data: bytes | str, source: str, default_name: str) -> Experiment:
+def parse_experiment(data: bytes | str, source: str, default_name: str, model: str | None = None) -> Experiment:
     try:
         text = data.decode("utf-8") if isinstance(data, bytes) else data
         parsed = tomllib.loads(text)
@@ -231,7 +244,7 @@ def parse_experiment(data: bytes | str, source: str, default_name: str) -> Exper
         raise ConfigError(f"{source}: not a text file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: invalid TOML ({exc})") from None
-    return experiment_from_dict(parsed, source, default_name)
+    return experiment_from_dict(parsed, source, default_name, model)
 
 
 def preset_names() -> list[str]:
@@ -239,15 +252,15 @@ def preset_names() -> list[str]:
     return sorted(e.name[:-5] for e in folder.iterdir() if e.name.endswith(".toml"))
 
 
-def load_preset(name: str) -> Experiment:
+def load_preset(name: str, model: str | None = None) -> Experiment:
     if name not in preset_names():
         raise ConfigError(f"no preset named {name!r} (presets: {', '.join(preset_names())})")
     data = resources.files(__package__).joinpath("presets", f"{name}.toml").read_bytes()
-    return parse_experiment(data, f"preset {name}", name)
+    return parse_experiment(data, f"preset {name}", name, model)
 
 
-def resolve(spec: str) -> Experiment:
-    """A preset name or the path of an experiment file."""
+def resolve(spec: str, model: str | None = None) -> Experiment:
+    """A preset name or the path of an experiment file; ``model`` replaces the file's model."""
     if spec in preset_names() and not Path(spec).exists():
-        return load_preset(spec)
-    return load_experiment(spec)
+        return load_preset(spec, model)
+    return load_experiment(spec, model)

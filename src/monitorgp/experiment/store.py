@@ -104,6 +104,12 @@ CREATE TABLE IF NOT EXISTS yardsticks (
     data TEXT NOT NULL,                 -- JSON of monitorgp.yardsticks.CellYardsticks
     created TEXT NOT NULL,
     PRIMARY KEY (experiment_id, cell)
+);
+CREATE TABLE IF NOT EXISTS optima (
+    key TEXT PRIMARY KEY,               -- sha256 of the canonical JSON definition
+    definition TEXT NOT NULL,           -- JSON: condition, model, training and test pairs, baselines version
+    data TEXT NOT NULL,                 -- JSON: every tuned baseline family of the condition (yardsticks.optimum)
+    created TEXT NOT NULL
 )
 """
 
@@ -219,7 +225,9 @@ class Store:
                 conn.execute("PRAGMA busy_timeout = 10000")
                 if kind == "new":
                     cls._create(conn)
-                conn.execute(ADDITIVE_SCHEMA)
+                for statement in ADDITIVE_SCHEMA.split(";"):
+                    if statement.strip():
+                        conn.execute(statement)
                 if conn.execute("PRAGMA journal_mode = WAL").fetchone()[0].lower() != "wal":
                     raise StoreError(f"{path}: cannot switch the database to WAL mode")
                 conn.execute("PRAGMA synchronous = NORMAL")
@@ -379,6 +387,25 @@ class Store:
             return {cell: json.loads(data) for cell, data in rows}
         except sqlite3.OperationalError:  # a read-only older store without the table
             return {}
+
+    def save_optimum(self, definition: dict[str, Any], data: dict[str, Any]) -> None:
+        """Keep the tuned optimum of one (condition, model) under its definition's key."""
+        with self.transaction() as conn:
+            conn.execute("INSERT OR REPLACE INTO optima (key, definition, data, created) VALUES (?, ?, ?, ?)",
+                         (definition_key(definition), json.dumps(definition, sort_keys=True), json.dumps(data), _now()))
+
+    def optimum(self, definition: dict[str, Any]) -> dict[str, Any] | None:
+        """The stored optimum of this definition, or None (also for an older read-only store)."""
+        try:
+            row = self.conn.execute("SELECT data FROM optima WHERE key = ?", (definition_key(definition),)).fetchone()
+        except sqlite3.OperationalError:
+            return None
+        if row is None:
+            return None
+        try:
+            return json.loads(row[0])
+        except json.JSONDecodeError:
+            raise StoreError(f"{self.path}: a stored optimum is not valid JSON") from None
 
     def progress(self, run_id: int) -> tuple[int, float] | None:
         """(last stored generation, best fitness so far) of a run, or None before generation 0."""

@@ -9,7 +9,7 @@ from .evaluator import (
     thread_count,
     trace,
 )
-from .params import DEFAULT_PARAMS, SimParams
+from .params import DEFAULT_PARAMS, MODELS, SMALL_OBSTACLE, STORED_BASE, SimParams, model
 from .world import (
     TEST_STREAM,
     TRAIN_STREAM,
@@ -25,6 +25,9 @@ from .world import (
 
 __all__ = [
     "DEFAULT_PARAMS",
+    "MODELS",
+    "SMALL_OBSTACLE",
+    "STORED_BASE",
     "END_REASONS",
     "MEASURE_NAMES",
     "TEST_STREAM",
@@ -39,6 +42,7 @@ __all__ = [
     "fixed_trials",
     "generate_pairs",
     "make_trials",
+    "model",
     "noise_table",
     "place_pairs",
     "thread_count",

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..config import added_later
 from ..language import DEFAULT_LANGUAGE, Language
 
 
@@ -28,6 +29,10 @@ class SimParams:
     closeness_scale: float = 1.0
     hit_penalty: float = 1000.0
     language: Language = DEFAULT_LANGUAGE
+    # The goal's place on its face: uniform within ±goal_spread × half the face's length of its
+    # middle (0: always the middle). Drawn per pair; where the obstacle's edges are, relative to
+    # the goal, is then unknown to the robot.
+    goal_spread: float = field(default=0.0, metadata=added_later(0.0))
 
     def __post_init__(self) -> None:
         for name in ("step_length", "obstacle_size", "sensor_range", "closeness_scale"):
@@ -36,6 +41,8 @@ class SimParams:
         for name in ("goal_radius", "move_cost", "turn_cost", "setcourse_cost", "monitor_cost"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
+        if not 0.0 <= self.goal_spread < 1.0:
+            raise ValueError(f"goal_spread must be in [0, 1) (1 would put the goal on a corner), got {self.goal_spread!r}")
         if self.step_budget < 1:
             raise ValueError(f"step_budget must be at least 1, got {self.step_budget!r}")
         if self.loop_eva_cap < 0:
@@ -66,3 +73,22 @@ class SimParams:
 
 
 DEFAULT_PARAMS = SimParams()
+
+#: The model of the first reconstruction (SPEC §2 as first written): a 1 × 1 obstacle with the goal
+#: in the middle of its face. Kept by name so that studies made with it can be rerun and resumed.
+SMALL_OBSTACLE = SimParams(obstacle_size=1.0, goal_spread=0.0)
+
+#: Named models (``--model``, ``model = "..."`` in experiment files); "default" is SimParams().
+MODELS: dict[str, SimParams] = {"default": DEFAULT_PARAMS, "small-obstacle": SMALL_OBSTACLE}
+
+#: Stored simulator parameters are read on top of this: a field a store lacks was added after it
+#: was written, and this model holds the value that behaves as before (docs/model.md).
+STORED_BASE = SMALL_OBSTACLE
+
+
+def model(name: str) -> SimParams:
+    """The named model; ValueError naming the known ones otherwise."""
+    try:
+        return MODELS[name]
+    except KeyError:
+        raise ValueError(f"unknown model {name!r} (known: {', '.join(MODELS)})") from None

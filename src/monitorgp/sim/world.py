@@ -85,11 +85,15 @@ def generate_pairs(
     if count < 1:
         raise ValueError(f"number of pairs must be positive, got {count}")
     lo, hi = _check_distance_range(distance)
-    rows = np.empty((count, 3))
+    rows = np.empty((count, 4))
     for i in range(count):
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), _PAIRS_DOMAIN, stream, i]))
-        rows[i] = (rng.uniform(lo, hi), rng.integers(0, 4), rng.integers(0, 8))
-    return place_pairs(rows[:, 0], rows[:, 1].astype(np.int64), rows[:, 2].astype(np.int64), params)
+        rows[i, :3] = (rng.uniform(lo, hi), rng.integers(0, 4), rng.integers(0, 8))
+        # Drawn after the others, and only when used, so the distance, face and heading of pair i
+        # are the same whatever the goal placement.
+        rows[i, 3] = rng.uniform(-1.0, 1.0) if params.goal_spread > 0 else 0.0
+    return place_pairs(rows[:, 0], rows[:, 1].astype(np.int64), rows[:, 2].astype(np.int64), params,
+                       offsets=rows[:, 3])
 
 
 def noise_table(seed: int, count: int, budget: int, noise_stream: int = TRAIN_STREAM) -> np.ndarray:
@@ -119,20 +123,27 @@ def make_trials(
 
 
 def place_pairs(
-    distances, faces=0, headings=None, params: SimParams = DEFAULT_PARAMS
+    distances, faces=0, headings=None, params: SimParams = DEFAULT_PARAMS, offsets=0.0
 ) -> Pairs:
-    """Pairs at chosen distances and faces (for tests and hand analysis); heading None: facing the goal."""
+    """Pairs at chosen distances and faces (for tests and hand analysis); heading None: facing the goal.
+
+    ``offsets`` in [−1, 1] place the goal along its face: the goal sits offset × goal_spread × half
+    the face's length from the face's middle, counter-clockwise positive (0: the middle).
+    """
     d = np.atleast_1d(np.asarray(distances, dtype=np.float64))
     face = np.broadcast_to(np.asarray(faces, dtype=np.int64), d.shape) % 4
     half = params.obstacle_size / 2.0
     normal_x, normal_y = HEADING_DX[2 * face], HEADING_DY[2 * face]
+    along = np.broadcast_to(np.asarray(offsets, dtype=np.float64), d.shape) * params.goal_spread * half
+    goal_x = normal_x * half - normal_y * along  # the face's tangent is the normal turned by +90°
+    goal_y = normal_y * half + normal_x * along
     goal_direction = (2 * face + 4) % 8
     heading = goal_direction if headings is None else np.broadcast_to(np.asarray(headings, dtype=np.int64), d.shape) % 8
     return Pairs(
-        start_x=normal_x * (half + d),
-        start_y=normal_y * (half + d),
-        goal_x=normal_x * half,
-        goal_y=normal_y * half,
+        start_x=goal_x + normal_x * d,
+        start_y=goal_y + normal_y * d,
+        goal_x=goal_x,
+        goal_y=goal_y,
         heading=np.array(heading, dtype=np.int64),
         goal_direction=goal_direction,
         start_distance=d,

@@ -8,11 +8,25 @@ grid order) and the winner is scored on the test pairs.
 * ``PR(c, t, R)``: face the goal; up to R times: read, stop if ≤ t, move c·⌊reading⌋;
 * ``DPR(c, b, t, R)``: as PR, plus a fixed move b after every reading;
 * ``blind(m)``: face the goal, move m, stop;
+* ``PR²(t, R, b, m)``: a blind approach of m; up to R times: read, stop if ≤ t, move b, then
+  0.1·⌊reading⌋² (nested ``LOOP EVA 3``);
+* ``blind(m)``: face the goal, move m, stop;
 * ``blind-then-PR(m, c, t, R)``: a blind approach of m, then PR(c, t, R);
-* ``check(m, s, R)``: face the goal, move m; up to R times: look 45° aside, stop if the obstacle
-  is seen there at all (a reading below 10), look back, move s. On the goal's normal a diagonal ray
-  meets the obstacle only within half its size of the face, and seen / not seen does not depend on
-  the noise, so this family is the noise-free rival of PR at short range (docs/calibration.md).
+* ``beside-then-PR(m, side, c, b)``: a blind approach of m, one reading, a step of ``side`` to the
+  left, then b + c·⌊reading⌋ parallel to the normal: an overshoot passes beside the obstacle
+  instead of hitting it (the paper's "passes beside, monitors once" cells);
+* ``pass-beside(side, L)``: no reading; step ``side`` to the left and move L parallel to the normal;
+* ``check(m, s, a)``: face the goal, move m; then repeatedly: look 45° aside, stop if the obstacle
+  is seen there at all (a reading below 10), look back, move s. With a ≠ 0 the EVA 3 handler moves
+  a further a towards the goal when the obstacle first comes into view, then the main program
+  stops: dead reckoning from the moment of sight. A diagonal ray from the goal's normal meets the
+  obstacle only when the robot is closer to the face than the goal is to the face's edge on that
+  side, and seen / not seen does not depend on the noise, so this family is the noise-free rival
+  of the reductions (docs/model.md);
+* ``check-then-PR(m, s, c, t, b)``: look aside as ``check`` does, but when the obstacle comes into
+  view the EVA 3 handler turns to the goal and runs PR(c, t) with a fixed move b: it reads straight
+  ahead, and since each reading changes EVA 3 the handler runs again after it returns, until the
+  reading is ≤ t. Sight ends the approach; the reading then sets the last moves.
 
 Distances are in MOVEs of one step (0.1 by default); thresholds t ∈ {0, 0.1, …}.
 """
@@ -27,10 +41,14 @@ import numpy as np
 from ..language import GenomeBatch, format_program, parse_program
 from ..sim import DEFAULT_PARAMS, SimParams, Trials, evaluate
 
-FAMILIES = ("periodic", "PR", "DPR", "blind", "blind-then-PR", "check")
-# Families that only read straight ahead at the goal: the one-dimensional reduction the Bayes policy
-# is optimal for. ``check`` looks aside, outside it, and can beat the Bayes policy (docs/yardsticks.md).
-ONE_DIMENSIONAL_FAMILIES = ("periodic", "PR", "DPR", "blind", "blind-then-PR")
+FAMILIES = ("periodic", "PR", "DPR", "PR²", "blind", "blind-then-PR", "beside-then-PR", "check-then-PR", "pass-beside",
+            "check")
+# Families that only read straight ahead at the goal and move on its normal: the one-dimensional
+# reduction the Bayes policy is optimal for. The others look aside (check) or step aside
+# (beside-then-PR, pass-beside), outside it, and can beat the Bayes policy (docs/yardsticks.md).
+ONE_DIMENSIONAL_FAMILIES = ("periodic", "PR", "DPR", "PR²", "blind", "blind-then-PR")
+#: Families whose path runs beside the obstacle (the paper's "passes beside").
+BESIDE_FAMILIES = ("beside-then-PR", "pass-beside")
 
 
 def _factors(n: int, limit: int) -> list[int] | None:
@@ -99,20 +117,69 @@ def proportional(k: int, t: int, readings: int, fixed: int = 0, blind: int = 0) 
     return Candidate(family, parameters, _program(lines))
 
 
-def check(s: int, readings: int, blind: int = 0) -> Candidate:
-    lines = ["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), "TURNLEFT", "MONITOR EVA 3",
-             "IF EVA 3 <= 10.0 THEN STOP", "TURNRIGHT", *moves(s)]
-    return Candidate("check", {"m": blind / 10, "s": s / 10, "readings": readings}, _program(lines))
+def squared(t: int, readings: int, fixed: int = 0, blind: int = 0) -> Candidate:
+    lines = ["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), "MONITOR EVA 3", _threshold(t),
+             *(["MOVE"] * fixed), "LOOP EVA 3 TIMES", "LOOP EVA 3 TIMES", "MOVE"]
+    return Candidate("PR²", {"t": t / 10, "readings": readings, "b": fixed / 10, "m": blind / 10}, _program(lines))
+
+
+def _step_left(side: int) -> list[str]:
+    """Turn 90° left, move ``side`` steps, turn back: a sideways step that keeps the heading."""
+    return ["TURNLEFT", "TURNLEFT", *(["MOVE"] * side), "TURNRIGHT", "TURNRIGHT"] if side else []
+
+
+def beside_then_pr(side: int, k: int, fixed: int = 0, blind: int = 0) -> Candidate:
+    lines = ["SETCOURSEGOAL", *(["MOVE"] * blind), "MONITOR EVA 3", *_step_left(side), *(["MOVE"] * fixed),
+             "LOOP EVA 3 TIMES", *([f"LOOP {k} TIMES"] if k > 1 else []), "MOVE"]
+    return Candidate("beside-then-PR", {"m": blind / 10, "side": side / 10, "c": k / 10, "b": fixed / 10},
+                     _program(lines))
+
+
+def pass_beside(side: int, length: int) -> Candidate:
+    lines = ["SETCOURSEGOAL", *_step_left(side), *moves(length)]
+    return Candidate("pass-beside", {"side": side / 10, "L": length / 10}, _program(lines))
+
+
+def check(s: int, readings: int, blind: int = 0, after: int = 0, both_sides: bool = False) -> Candidate:
+    # ENABLE after the first IF: the first reading (nothing read before it) is never served, so the
+    # handler runs only when the obstacle comes into view after having been out of view.
+    look = ["TURNLEFT", "MONITOR EVA 3", "IF EVA 3 <= 10.0 THEN STOP", *(["ENABLE EVA 3"] if after else []),
+            "TURNRIGHT"]
+    if both_sides:
+        look += ["TURNRIGHT", "MONITOR EVA 3", "IF EVA 3 <= 10.0 THEN STOP", "TURNLEFT"]
+    text = _program(["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), *look, *moves(s)])
+    if after:  # the handler runs right after the MONITOR, still looking aside; the IF then stops
+        text += "EVA 3 HANDLER:\n" + "".join(f"  {line}\n" for line in ["SETCOURSEGOAL", *moves(after)])
+    parameters = {"m": blind / 10, "s": s / 10, "a": after / 10, "sides": 2 if both_sides else 1,
+                  "readings": readings}
+    return Candidate("check", parameters, text)
+
+
+def check_then_pr(s: int, readings: int, k: int, t: int, fixed: int = 0, blind: int = 0,
+                  both_sides: bool = False) -> Candidate:
+    look = ["TURNLEFT", "MONITOR EVA 3", "ENABLE EVA 3", "TURNRIGHT"]
+    if both_sides:
+        look += ["TURNRIGHT", "MONITOR EVA 3", "TURNLEFT"]
+    text = _program(["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), *look, *moves(s)])
+    handler = ["SETCOURSEGOAL", "MONITOR EVA 3", _threshold(t), *(["MOVE"] * fixed), "LOOP EVA 3 TIMES",
+               *([f"LOOP {k} TIMES"] if k > 1 else []), "MOVE"]
+    text += "EVA 3 HANDLER:\n" + "".join(f"  {line}\n" for line in handler)
+    parameters = {"m": blind / 10, "s": s / 10, "c": k / 10, "t": t / 10, "b": fixed / 10,
+                  "sides": 2 if both_sides else 1, "readings": readings}
+    return Candidate("check-then-PR", parameters, text)
 
 
 def blind(m: int) -> Candidate:
     return Candidate("blind", {"m": m / 10}, _program(["SETCOURSEGOAL", *moves(m)]) if m else _program(["SETCOURSEGOAL"]))
 
 
-def family_grid(family: str, distance: tuple[float, float], step: float = 0.1) -> list[Candidate]:
+def family_grid(family: str, distance: tuple[float, float], params: SimParams = DEFAULT_PARAMS) -> list[Candidate]:
     """Every program of ``family`` worth trying for start distances in ``distance``."""
     lo, hi = distance
+    step = params.step_length
     reach = int(np.ceil(hi / step))
+    half = int(round(params.obstacle_size / 2 / step))  # half the obstacle, in steps
+    approaches = range(0, int(np.floor(lo / step)) + 1, max(5, int(np.floor(lo / step)) // 6))
     thresholds = range(0, 31, 2)
     if family == "periodic":
         sizes = sorted(set(range(1, 31)) | set(range(35, 101, 5)))
@@ -122,15 +189,33 @@ def family_grid(family: str, distance: tuple[float, float], step: float = 0.1) -
     if family == "DPR":
         return [proportional(k, t, r, fixed=b) for k in range(1, 11) for b in range(1, 11) for t in thresholds
                 for r in (5, 10, 20)]
+    if family == "PR²":
+        return [squared(t, r, b, m) for t in range(0, 31, 3) for r in (1, 2, 3, 5, 10) for b in (0, 2, 5)
+                for m in approaches]
     if family == "blind":
         return [blind(m) for m in range(0, reach + 1)]
+    # A sideways step of more than ``clear`` passes the obstacle wherever the goal lies on its face.
+    clear = int(np.ceil(half * (1 + params.goal_spread)))
+    sides = sorted({*range(half + 1, clear + 4, max(1, (clear - half) // 4)), clear + 1})
+    if family == "beside-then-PR":
+        return [beside_then_pr(side, k, b, m) for side in sides for k in range(4, 11)
+                for b in range(0, 11, 2) for m in approaches]
+    if family == "pass-beside":
+        lengths = range(0, reach + 2 * half + 1, max(1, reach // 60))
+        return [pass_beside(side, n) for side in sorted({*range(1, clear + 8, max(1, clear // 10))}) for n in lengths]
     if family == "blind-then-PR":
         lengths = range(5, int(np.floor(lo / step)) + 1, 5)
         return [proportional(k, t, r, blind=m) for m in lengths for k in range(1, 11)
                 for t in range(0, 21, 2) for r in (5, 10)]
     if family == "check":
         lengths = range(0, int(np.floor(lo / step)) + 1, 5)
-        return [check(s, min(1000, int(np.ceil((reach - m) / s)) + 2), m) for m in lengths for s in range(1, 11)]
+        afters = sorted({0, *range(1, clear, max(1, clear // 12))})
+        return [check(s, min(1000, int(np.ceil((reach - m) / s)) + 2), m, a, both) for m in lengths
+                for s in range(1, 11) for a in afters for both in (False, True)]
+    if family == "check-then-PR":
+        return [check_then_pr(s, min(1000, int(np.ceil((reach - m) / s)) + 2), k, t, b, m, both)
+                for m in approaches for s in (2, 4, 6, 8, 10) for both in (False, True) for k in (2, 4, 6, 8)
+                for t in (0, 5, 10, 15, 20) for b in (0, 3)]
     raise ValueError(f"unknown baseline family {family!r} (known: {', '.join(FAMILIES)})")
 
 
@@ -149,7 +234,7 @@ def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_P
     """The best program of ``family`` on ``train``, scored on ``test`` (None: an empty grid)."""
     if distance is None:
         distance = (float(train.pairs.start_distance.min()), float(train.pairs.start_distance.max()))
-    grid = family_grid(family, distance, params.step_length)
+    grid = family_grid(family, distance, params)
     if not grid:
         return None
     genomes = [parse_program(c.text, source=f"{family} baseline", language=params.language) for c in grid]

@@ -1,0 +1,76 @@
+"""The model-select command: which candidate model's optimum agrees best with the paper."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from .common import JSON_OPTION, UserError, app, check_positive
+from .experiments import _SCHEDULER, _WORKERS, DEFAULT_DB, _open_store
+
+
+@app.command("model-select")
+def model_select(
+    candidates: list[str] = typer.Option([], "--candidate", "-c",
+                                         help="A candidate model as FIELD=VALUE[,FIELD=VALUE] changes to the "
+                                              "small-obstacle model (repeatable; default: obstacle sizes 1–10 "
+                                              "× goal spreads 0, 0.5, 0.9)."),
+    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite store: tuned cells are kept and reused."),
+    out: Path | None = typer.Option(None, "--out", help="Write model_selection.md and .json to this directory."),
+    pairs: int = typer.Option(150, "--pairs", "-n", help="Training pairs each family is tuned on, per cell."),
+    test_pairs: int = typer.Option(300, "--test-pairs", help="Test pairs the winners are scored on."),
+    seed: int = typer.Option(1993, "--seed", "-s", help="Seed of every cell's training and test pairs."),
+    workers: int | None = _WORKERS,
+    scheduler: str | None = _SCHEDULER,
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Tune every baseline family in every cell of the paper's grid under each candidate model and
+    count the cells whose best family agrees with Table 1; resumable (the store keeps each cell)."""
+    from ..analysis import model_selection as ms
+    from ..experiment import ExecutorError, StoreError, make_executor
+
+    check_positive("--pairs", pairs)
+    check_positive("--test-pairs", test_pairs)
+    if workers is not None:
+        check_positive("--workers", workers)
+    if out is not None and out.exists() and not out.is_dir():
+        raise UserError(f"--out: {out} exists and is not a directory")
+    try:
+        chosen = [ms.Candidate.parse(text) for text in candidates] or ms.default_candidates()
+    except ValueError as exc:
+        raise UserError(f"--candidate: {exc}") from None
+    try:
+        executor = make_executor(workers, scheduler)
+    except ExecutorError as exc:
+        raise UserError(str(exc)) from None
+    console = Console(stderr=True, highlight=False)
+    progress = Progress(TextColumn("model selection"), BarColumn(), MofNCompleteColumn(), TextColumn("cells"),
+                        TimeElapsedColumn(), console=console, disable=as_json or not console.is_terminal)
+    task = progress.add_task("cells", total=None)
+    try:
+        with _open_store(db) as store, progress:
+            selection = ms.select(store, executor, chosen, seed, pairs, test_pairs,
+                                  on_cell=lambda done, total: progress.update(task, completed=done, total=total))
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+    finally:
+        executor.close()
+    text = ms.markdown(selection)
+    if out is not None:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "model_selection.md").write_text(text)
+            (out / "model_selection.json").write_text(json.dumps(selection.as_dict(), indent=1))
+        except OSError as exc:
+            raise UserError(f"--out: cannot write to {out} ({exc.strerror or exc})") from None
+    if as_json:
+        typer.echo(json.dumps(selection.as_dict(), indent=1))
+        return
+    say = Console(highlight=False)
+    say.print(text, markup=False, soft_wrap=True, end="")
+    say.print(f"{selection.computed} cells tuned now, {len(chosen) * 15 - selection.computed} read from {db}; "
+              f"{selection.seconds:.0f} s", markup=False)
