@@ -15,8 +15,10 @@ from monitorgp import strategies
 from monitorgp.analysis.strategy import read_strategy
 from monitorgp.language import parse_program, random_batch
 from monitorgp.sim import (
+    SMALL_OBSTACLE,
     TEST_STREAM,
     Condition,
+    SimParams,
     evaluate,
     fixed_trials,
     make_trials,
@@ -28,12 +30,16 @@ from monitorgp.yardsticks import BayesPolicy, clairvoyant_bound, trial_bounds, t
 from monitorgp.yardsticks.baselines import (
     FAMILIES,
     ONE_DIMENSIONAL_FAMILIES,
+    beside_then_pr,
     blind,
     check,
+    check_then_pr,
     family_grid,
     moves,
+    pass_beside,
     periodic,
     proportional,
+    squared,
     tune,
 )
 from monitorgp.yardsticks.bayes import bounds, run_bayes
@@ -69,6 +75,43 @@ def test_baseline_programs_are_read_as_their_family(candidate, family, constants
     label = reading.label(family)
     for key, value in constants.items():
         assert label.constants[key] == pytest.approx(value, abs=0.011)
+
+
+LARGE = SimParams(obstacle_size=5.0, goal_spread=0.9)
+
+
+@pytest.mark.parametrize(
+    ("candidate", "sim", "families"),
+    [
+        (squared(10, 10), SMALL_OBSTACLE, ["PR²"]),
+        (beside_then_pr(6, 8, 2), SMALL_OBSTACLE, ["monitors once", "DPR", "passes beside"]),
+        (pass_beside(6, 60), SMALL_OBSTACLE, ["no monitoring", "passes beside"]),
+        (check_then_pr(5, 30, 5, 10), LARGE, ["PR"]),
+        (check_then_pr(5, 30, 5, 10, both_sides=True), LARGE, ["PR"]),
+        (check(4, 30, after=10, both_sides=True), LARGE, ["check"]),
+    ],
+    ids=lambda v: v.family if hasattr(v, "family") else None,
+)
+def test_the_new_families_are_read_as_their_class(candidate, sim, families):
+    """What the strategy reader sees agrees with the class the agreement rule gives the family."""
+    from monitorgp.analysis import paper
+
+    reading = read_strategy(parse_program(candidate.text), make_trials(3, 40, (2, 10), 0.2, sim, stream=TEST_STREAM), sim)
+    assert reading.families == families
+    assert paper.reader_class(reading.families) == paper.baseline_class(candidate.family)
+
+
+def test_check_with_dead_reckoning_moves_a_fixed_distance_after_first_sight():
+    """On sight the EVA 3 handler faces the goal and moves ``after``; the main program then stops."""
+    candidate = check(5, 20, after=15)
+    half = LARGE.obstacle_size / 2
+    pairs = place_pairs([4.0, 6.3], [0, 2], params=LARGE)  # goals in the middle: sight within 2.5
+    for t in trace(parse_program(candidate.text), fixed_trials(pairs, 3.0, params=LARGE), LARGE):
+        seen_at = [e for e in t.events if e["op"] == "MONITOR" and e["value"] < 10][0]
+        remaining = math.hypot(seen_at["x"] - t.goal[0], seen_at["y"] - t.goal[1])
+        assert half - 0.5 < remaining < half + 1e-9  # seen within one move s = 0.5 of the edge distance
+        assert t.measures["final_distance"] == pytest.approx(remaining - 1.5)
+        assert t.measures["end_reason"] == "stop" and t.measures["hits"] == 0
 
 
 def test_every_family_has_a_grid_and_tuning_takes_the_best_on_training():
