@@ -119,7 +119,8 @@ def test_spread_is_left_out_of_definitions_at_its_neutral_value():
 
 
 def test_the_default_model_is_a_named_model_and_small_obstacle_is_todays():
-    assert MODELS["default"] == DEFAULT_PARAMS == SimParams()
+    assert MODELS["default"] == DEFAULT_PARAMS == SimParams() == MODELS["large-obstacle"]
+    assert DEFAULT_PARAMS.obstacle_size == 7.0 and DEFAULT_PARAMS.goal_spread == 0.5
     assert MODELS["small-obstacle"] == SMALL_OBSTACLE
     assert SMALL_OBSTACLE.obstacle_size == 1.0 and SMALL_OBSTACLE.goal_spread == 0.0
 
@@ -199,6 +200,69 @@ def test_the_command_line_model_option_round_trips(tmp_path):
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--model" in bad.stderr
 
 
+#: What stores wrote for the simulator before named models and goal placement existed.
+OLD_SIM = {"step_length": 0.1, "obstacle_size": 1.0, "sensor_range": 50.0, "goal_radius": 0.05, "step_budget": 1000,
+           "loop_eva_cap": 100, "move_cost": 0.5, "turn_cost": 0.5, "setcourse_cost": 0.5, "monitor_cost": 10.0,
+           "base_reward": 1000.0, "closeness_reward": 500.0, "closeness_scale": 1.0, "hit_penalty": 1000.0,
+           "language": {"loop_times_max": 10, "threshold_steps": 100, "threshold_unit": 0.1}}
+
+SMALL_STUDY = """[experiment]
+name = "old"
+noise = [0.2]
+distances = ["2-4"]
+seeds = 2
+seed = 5
+test_pairs = 10
+[ga]
+population = 30
+max_generations = 12
+"""
+
+
+def test_the_small_obstacle_model_writes_what_stores_wrote_before_it_had_a_name():
+    assert to_dict(SMALL_OBSTACLE) == OLD_SIM
+
+
+def test_a_store_of_the_small_obstacle_model_opens_resumes_and_reports(tmp_path):
+    from monitorgp.experiment import load_experiment, run_experiment
+
+    path = tmp_path / "old.toml"
+    path.write_text(SMALL_STUDY)  # a file from before: no model named, so it meant the small obstacle
+    old = load_experiment(path, model="small-obstacle")
+    assert old.definition()["sim"] == OLD_SIM
+    db = tmp_path / "old.db"
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_first(progress):
+        if progress.done >= 1:
+            raise Stop
+
+    with Store.open(db) as store, pytest.raises(Stop):  # killed with one run finished, one started
+        run_experiment(store, old, SerialExecutor(), checkpoint_every=4, on_progress=stop_after_first)
+    status = subprocess.run(command("status", "--db", str(db)), capture_output=True, text=True, timeout=120)
+    assert status.returncode == 0 and "1 of 2 runs finished" in status.stdout
+    # The same file now means the default model: refused, with the way to resume it.
+    refused = subprocess.run(command("experiment", str(path), "--db", str(db), "--quiet"), capture_output=True,
+                             text=True, timeout=300)
+    assert refused.returncode == 2 and refused.stderr.count("\n") == 1
+    assert "sim.goal_spread" in refused.stderr or "sim.obstacle_size" in refused.stderr
+    assert "--model small-obstacle" in refused.stderr
+    resumed = subprocess.run(command("experiment", str(path), "--db", str(db), "--quiet", "--workers", "1",
+                                     "--model", "small-obstacle"), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    with Store.open(tmp_path / "straight.db") as store:
+        run_experiment(store, old, SerialExecutor(), checkpoint_every=4)
+        straight = {r.definition["seed"]: (r.best_genome, r.test_fitness) for r in store.runs()}
+    with Store.open(db, readonly=True) as store:
+        assert {r.definition["seed"]: (r.best_genome, r.test_fitness) for r in store.runs()} == straight
+        assert all(r.definition["sim"] == OLD_SIM for r in store.runs())
+    report = subprocess.run(command("report", "--db", str(db), "--out", str(tmp_path / "report")),
+                            capture_output=True, text=True, timeout=600)
+    assert report.returncode == 0, report.stderr
+
+
 # ----------------------------------------------------------------------------- the agreement rule
 
 
@@ -275,8 +339,9 @@ def test_judging_a_hand_made_cell_picks_the_training_winner_and_measures_its_lea
 
 def test_the_most_agreement_wins_and_ties_go_to_the_model_closest_to_the_text():
     def result(changes, agreeing):
-        cells = [ms.CellWinner(Condition(w, d), "PR", paper.PROPORTIONAL, 1.0, 1.0, None, None, None,
-                               i < agreeing, False, False)
+        cells = [ms.CellWinner(Condition(w, d), "PR", paper.PROPORTIONAL, 1.0, 1.0, runner_up=None, lead=None,
+                               train_lead=None, lead_standard_error=None, agrees=i < agreeing, monitors_once=False,
+                               passes_beside=False)
                  for i, (w, d) in enumerate((w, d) for d in ms.PAPER_DISTANCES for w in ms.PAPER_NOISE)]
         return ms.CandidateResult(ms.Candidate(changes), cells)
 
@@ -287,6 +352,8 @@ def test_the_most_agreement_wins_and_ties_go_to_the_model_closest_to_the_text():
     assert big.agreement == 11 and big.judged == 15
     assert ms.choose([small, big_spread, bigger, big]) is big  # one change, and nearer 1 × 1 than 10 × 10
     assert ms.choose([small, result((), 12), big]).agreement == 12
+    # Ranked by a mean over replicates when one is given.
+    assert ms.choose([small, big], agreement=lambda r: 20 - r.agreement) is small
 
 
 def test_candidates_parse_and_refuse_bad_fields():
@@ -298,7 +365,7 @@ def test_candidates_parse_and_refuse_bad_fields():
     with pytest.raises(ValueError, match="goal_spread"):
         ms.Candidate.parse("goal_spread=2")
     candidates = ms.default_candidates()
-    assert len(candidates) == len(ms.OBSTACLE_SIZES) * len(ms.GOAL_SPREADS) + 8
+    assert len(candidates) == len(ms.OBSTACLE_SIZES) * len(ms.GOAL_SPREADS) + 2 * len(ms.MONITOR_COST_GEOMETRIES)
     assert len({c.params for c in candidates}) == len(candidates)
     assert ms.Candidate(()) in candidates and ms.Candidate(()).params == SMALL_OBSTACLE
 
@@ -311,11 +378,19 @@ def test_selection_tunes_each_cell_once_and_resumes_from_the_store(tmp_path):
     grid = {"noise_levels": (3.0,), "distances": ((1.0, 4.0),)}
     with Store.open(tmp_path / "s.db") as store:
         first = ms.select(store, SerialExecutor(), candidates, seed=4, train_pairs=12, test_pairs=20, **grid)
-        assert first.computed == 2
+        # One cell: the counts differ by at most one, so both are contenders and get a second replicate.
+        assert first.computed == 4 and all(len(runs) == 2 for runs in first.replicates.values())
+        assert first.replicates[candidates[0]][1].cells[0] != first.results[0].cells[0]  # other pairs
         again = ms.select(store, SerialExecutor(), candidates, seed=4, train_pairs=12, test_pairs=20, **grid)
         assert again.computed == 0 and again.as_dict() == first.as_dict()
-        more = ms.select(store, SerialExecutor(), candidates, seed=4, train_pairs=13, test_pairs=20, **grid)
+        more = ms.select(store, SerialExecutor(), candidates, seed=4, train_pairs=13, test_pairs=20, **grid,
+                         replicates=1)
         assert more.computed == 2  # other pairs: a different definition
+        race = ms.select(store, SerialExecutor(), candidates, seed=4, train_pairs=12, test_pairs=20, **grid,
+                         replicates=3, race_margin=0)
+        best = max(r.agreement for r in race.results)
+        assert {c for c, runs in race.replicates.items() if len(runs) == 3} == {
+            r.candidate for r in race.results if r.agreement == best}
     cell = first.results[0].cells[0]
     # The winner is the best family on the training pairs, and its test figure is its mean on the test pairs.
     condition = Condition(3.0, (1.0, 4.0))
@@ -329,10 +404,29 @@ def test_selection_tunes_each_cell_once_and_resumes_from_the_store(tmp_path):
     assert cell.family == best.family and cell.test_fitness == pytest.approx(best.test_fitness)
 
 
+def test_the_bayes_comparison_names_the_families_that_beat_the_policy_on_the_same_pairs(tmp_path):
+    from monitorgp.yardsticks.bayes import run_bayes
+
+    small = ms.Candidate(())  # on the small obstacle the noise-free check cue beats the 1-D optimum
+    grid = {"noise_levels": (1.0,), "distances": ((1.0, 4.0),)}
+    with Store.open(tmp_path / "s.db") as store:
+        (c,) = ms.compare_with_bayes(store, SerialExecutor(), small, seed=3, train_pairs=30, test_pairs=60, **grid)
+        assert store.optimum(ms.cell_definition(small, Condition(1.0, (1.0, 4.0)), 3, 30, 60)) is not None
+    condition = Condition(1.0, (1.0, 4.0))
+    _, test_seed = ms.cell_seeds(3, condition)
+    test = condition.trials(test_seed, 60, SMALL_OBSTACLE, stream=TEST_STREAM)
+    assert c.bayes == pytest.approx(run_bayes(test, (1.0, 4.0), SMALL_OBSTACLE).test_fitness, abs=1e-6)
+    assert "check" in [family for family, _, _ in c.beaten_by]
+    for _family, lead, se in c.beaten_by:
+        assert lead > 2 * se
+    assert c.best_one_dimensional[1] >= -2.0  # no one-dimensional family is clearly above the Bayes policy
+    assert "| w=1, d=1-4 |" in ms.bayes_markdown(small, [c])
+
+
 def test_the_model_select_command_writes_its_evidence(tmp_path):
     out = tmp_path / "out"
     args = ["model-select", "--candidate", "obstacle_size=3", "--pairs", "8", "--test-pairs", "10",
-            "--db", str(tmp_path / "m.db"), "--out", str(out), "--workers", "1"]
+            "--db", str(tmp_path / "m.db"), "--out", str(out), "--workers", "1", "--no-bayes"]
     done = subprocess.run(command(*args), capture_output=True, text=True, timeout=1200)
     assert done.returncode == 0, done.stderr
     data = json.loads((out / "model_selection.json").read_text())

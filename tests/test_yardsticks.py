@@ -187,14 +187,25 @@ def test_bayes_policy_is_at_least_as_good_as_every_one_dimensional_baseline(cond
 
 
 def test_check_looks_aside_for_a_noise_free_cue_and_beats_the_one_dimensional_optimum_at_short_range():
-    """Seen / not seen at 45° does not depend on w, so a tuned check scores the same at every noise level."""
+    """On the small obstacle (goal in the middle of its face) seen / not seen at 45° does not depend
+    on w: a check scores the same at every noise level and beats the Bayes policy of the 1-D task."""
     program = parse_program(check(5, 8, 10).text)
-    scores = [evaluate(program, Condition(w, (1, 4)).trials(11, 300, stream=TEST_STREAM)).fitness[0] for w in (0.2, 1.0, 5.0)]
+    small = SMALL_OBSTACLE
+    scores = [evaluate(program, Condition(w, (1, 4)).trials(11, 300, small, stream=TEST_STREAM), small).fitness[0]
+              for w in (0.2, 1.0, 5.0)]
     assert max(scores) - min(scores) < 1e-9
-    test = Condition(1.0, (1, 4)).trials(11, 300, stream=TEST_STREAM)
-    difference = (evaluate(program, test).measure("fitness")[0]
-                  - np.array(run_bayes(test, (1, 4)).trial_fitness))
+    test = Condition(1.0, (1, 4)).trials(11, 300, small, stream=TEST_STREAM)
+    difference = (evaluate(program, test, small).measure("fitness")[0]
+                  - np.array(run_bayes(test, (1, 4), small).trial_fitness))
     assert difference.mean() - 3 * difference.std(ddof=1) / math.sqrt(len(difference)) > 0
+
+
+def test_in_the_default_model_the_aside_cue_is_coarse_and_the_bayes_policy_beats_check():
+    """With the goal off the middle of a 7 × 7 face the same check loses to the 1-D Bayes policy."""
+    program = parse_program(check(5, 8, 10).text)
+    test = Condition(1.0, (1, 4)).trials(11, 300, stream=TEST_STREAM)
+    difference = evaluate(program, test).measure("fitness")[0] - np.array(run_bayes(test, (1, 4)).trial_fitness)
+    assert difference.mean() + 3 * difference.std(ddof=1) / math.sqrt(len(difference)) < 0
 
 
 @pytest.mark.parametrize("condition", [Condition(0.0, (2, 10)), Condition(0.2, (2, 10)), Condition(1.0, (15, 18))],

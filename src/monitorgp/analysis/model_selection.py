@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 
 from ..sim import SMALL_OBSTACLE, Condition, SimParams
-from ..yardsticks.baselines import BESIDE_FAMILIES
-from ..yardsticks.optimum import optimum_definition, optimum_task
+from ..yardsticks.baselines import BESIDE_FAMILIES, ONE_DIMENSIONAL_FAMILIES
+from ..yardsticks.optimum import bayes_definition, bayes_task, optimum_definition, optimum_task
 from . import paper
 
 #: The paper's grid (SPEC §7).
@@ -77,11 +77,13 @@ def text_distance(candidate: Candidate) -> tuple:
     return (len(candidate.changes), params.goal_spread, abs(math.log(params.obstacle_size)), others)
 
 
-#: The candidates of the default selection (docs/model.md): obstacle sizes × goal placements, and
-#: the price of a reading (SPEC's 10 is a choice too) at the corners of that grid.
+#: The candidates of the default selection (docs/model.md): obstacle sizes × goal placements; then
+#: the price of a reading (SPEC's 10 is a choice too) halved and doubled, for today's model and for
+#: the geometries where the first stage agreed most (obstacles of 5 and more, goals off the middle).
 OBSTACLE_SIZES = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
 GOAL_SPREADS = (0.0, 0.5, 0.9)
 MONITOR_COSTS = (5.0, 20.0)
+MONITOR_COST_GEOMETRIES = ((1.0, 0.0), (5.0, 0.5), (5.0, 0.9), (7.0, 0.5), (7.0, 0.9), (10.0, 0.5), (10.0, 0.9))
 
 
 def _geometry(size: float, spread: float) -> tuple[tuple[str, float], ...]:
@@ -90,23 +92,22 @@ def _geometry(size: float, spread: float) -> tuple[tuple[str, float], ...]:
 
 def default_candidates() -> list[Candidate]:
     out = [Candidate(_geometry(size, spread)) for size in OBSTACLE_SIZES for spread in GOAL_SPREADS]
-    for size in (OBSTACLE_SIZES[0], 5.0):
-        for spread in (GOAL_SPREADS[0], GOAL_SPREADS[-1]):
-            out += [Candidate(_geometry(size, spread) + (("monitor_cost", cost),)) for cost in MONITOR_COSTS]
+    for size, spread in MONITOR_COST_GEOMETRIES:
+        out += [Candidate(_geometry(size, spread) + (("monitor_cost", cost),)) for cost in MONITOR_COSTS]
     return out
 
 
-def cell_seeds(seed: int, condition: Condition) -> tuple[int, int]:
-    """(training seed, test seed) of a cell: fixed by the selection seed and the condition alone."""
+def cell_seeds(seed: int, condition: Condition, replicate: int = 0) -> tuple[int, int]:
+    """(training seed, test seed) of a cell: fixed by the selection seed, the condition and the replicate."""
     w, (lo, hi) = condition.noise, condition.distance
-    entropy = [seed, _SEED_DOMAIN, *(int(round(v * 1_000_000)) for v in (w, lo, hi))]
+    entropy = [seed, _SEED_DOMAIN, *(int(round(v * 1_000_000)) for v in (w, lo, hi))] + ([replicate] if replicate else [])
     train, test = np.random.SeedSequence(entropy).generate_state(2)
     return int(train), int(test)
 
 
 def cell_definition(candidate: Candidate, condition: Condition, seed: int, train_pairs: int,
-                    test_pairs: int) -> dict[str, Any]:
-    train_seed, test_seed = cell_seeds(seed, condition)
+                    test_pairs: int, replicate: int = 0) -> dict[str, Any]:
+    train_seed, test_seed = cell_seeds(seed, condition, replicate)
     return optimum_definition(condition, candidate.params, train_seed, train_pairs, test_seed, test_pairs)
 
 
@@ -122,6 +123,7 @@ class CellWinner:
     nothing: float
     runner_up: str | None  # the best family (by training fitness) of another class
     lead: float | None  # winner − runner-up, test fitness
+    train_lead: float | None  # winner − runner-up, training fitness (the margin of the choice)
     lead_standard_error: float | None  # of the paired per-trial difference
     agrees: bool | None  # None: not a cell of Table 1
     monitors_once: bool
@@ -134,6 +136,7 @@ class CellWinner:
             "noise": self.condition.noise, "distance": list(self.condition.distance), "winner": self.family,
             "class": self.strategy_class, "test_fitness": round(self.test_fitness, 2), "nothing": round(self.nothing, 2),
             "runner_up": self.runner_up, "lead": None if self.lead is None else round(self.lead, 2),
+            "train_lead": None if self.train_lead is None else round(self.train_lead, 2),
             "lead_standard_error": None if self.lead_standard_error is None else round(self.lead_standard_error, 2),
             "agrees": self.agrees, "monitors_once": self.monitors_once, "passes_beside": self.passes_beside,
             "paper": paper.TABLE_1.get((self.condition.noise, self.condition.distance)),
@@ -161,7 +164,9 @@ def judge_cell(condition: Condition, data: dict[str, Any]) -> CellWinner:
     return CellWinner(
         condition=condition, family=winner["family"], strategy_class=winner_class,
         test_fitness=winner["test_fitness"], nothing=data["nothing"],
-        runner_up=None if runner_up is None else runner_up["family"], lead=lead, lead_standard_error=se,
+        runner_up=None if runner_up is None else runner_up["family"], lead=lead,
+        train_lead=None if runner_up is None else winner["train_fitness"] - runner_up["train_fitness"],
+        lead_standard_error=se,
         agrees=paper.agrees(winner_class, condition.noise, condition.distance),
         monitors_once=once, passes_beside=beside,
         attributes=paper.attribute_agreement(set(attributes), condition.noise, condition.distance),
@@ -195,9 +200,11 @@ class CandidateResult:
                 "marks_shared": shared, "marks": marks, "cells": [c.as_dict() for c in self.cells]}
 
 
-def choose(results: Sequence[CandidateResult]) -> CandidateResult:
+def choose(results: Sequence[CandidateResult], agreement: Callable[[CandidateResult], float] | None = None
+           ) -> CandidateResult:
     """The candidate with the most agreement; ties to the one closest to the paper's text."""
-    return min(results, key=lambda r: (-r.agreement, text_distance(r.candidate)))
+    score = agreement or (lambda r: r.agreement)
+    return min(results, key=lambda r: (-score(r), text_distance(r.candidate)))
 
 
 # ----------------------------------------------------------------------------- running it
@@ -205,58 +212,165 @@ def choose(results: Sequence[CandidateResult]) -> CandidateResult:
 
 @dataclass(frozen=True)
 class Selection:
-    results: list[CandidateResult]
+    """Every candidate judged on the first replicate of pairs; contenders on every replicate.
+
+    A count of 15 cells moves by one when a single near-tie flips, so after the first replicate the
+    candidates within ``race_margin`` of the best are judged again on independent pairs and ranked by
+    their mean agreement over the replicates.
+    """
+
+    results: list[CandidateResult]  # replicate 0, every candidate
+    replicates: dict[Candidate, list[CandidateResult]]  # every replicate each candidate was judged on
     seed: int
     train_pairs: int
     test_pairs: int
     computed: int  # cells tuned now (the rest came from the store)
     seconds: float
 
+    def mean_agreement(self, result: CandidateResult) -> float:
+        runs = self.replicates.get(result.candidate, [result])
+        return sum(r.agreement for r in runs) / len(runs)
+
+    @property
+    def contenders(self) -> list[CandidateResult]:
+        return [r for r in self.results if len(self.replicates.get(r.candidate, [])) > 1]
+
     @property
     def chosen(self) -> CandidateResult:
-        return choose(self.results)
+        return choose(self.results, self.mean_agreement)
 
     def as_dict(self) -> dict[str, Any]:
         return {"seed": self.seed, "train_pairs": self.train_pairs, "test_pairs": self.test_pairs,
-                "chosen": self.chosen.candidate.name, "candidates": [r.as_dict() for r in self.results]}
+                "chosen": self.chosen.candidate.name,
+                "candidates": [r.as_dict() | {"replicate_agreement": [x.agreement for x in self.replicates[r.candidate]],
+                                              "mean_agreement": self.mean_agreement(r)} for r in self.results],
+                "replicates": {c.name: [r.as_dict() for r in runs[1:]] for c, runs in self.replicates.items()
+                               if len(runs) > 1}}
 
 
 def select(store, executor, candidates: Sequence[Candidate], seed: int = 1993, train_pairs: int = 150,
            test_pairs: int = 300, noise_levels: Sequence[float] = PAPER_NOISE,
            distances: Sequence[tuple[float, float]] = PAPER_DISTANCES,
-           on_cell: Callable[[int, int], None] | None = None) -> Selection:
-    """Tune (or read from ``store``) every candidate × cell, then judge them; resumable at any point."""
+           on_cell: Callable[[int, int], None] | None = None, replicates: int = 2,
+           race_margin: int = 1) -> Selection:
+    """Tune (or read from ``store``) every candidate × cell, then judge them; resumable at any point.
+
+    Replicates after the first are run only for the candidates within ``race_margin`` cells of the
+    best count of the first (the contenders).
+    """
     import time
 
     started = time.perf_counter()
     conditions = [Condition(w, d) for d in distances for w in noise_levels]
-    definitions = {(i, j): cell_definition(c, cond, seed, train_pairs, test_pairs)
-                   for i, c in enumerate(candidates) for j, cond in enumerate(conditions)}
-    data: dict[tuple[int, int], dict[str, Any]] = {}
-    pending = {}
+    computed = 0
+    judged: dict[Candidate, list[CandidateResult]] = {c: [] for c in candidates}
+    field_ = list(candidates)
+    for replicate in range(max(1, replicates)):
+        definitions = {(i, j): cell_definition(c, cond, seed, train_pairs, test_pairs, replicate)
+                       for i, c in enumerate(field_) for j, cond in enumerate(conditions)}
+        total = len(definitions)
+        stored = sum(store.optimum(d) is not None for d in definitions.values())
+        done = [stored]
+        if on_cell is not None:
+            on_cell(stored, total)
+
+        def tick(done=done, total=total) -> None:
+            done[0] += 1
+            if on_cell is not None:
+                on_cell(done[0], total)
+
+        # Longest first (long ranges have the longest programs to tune) so no worker idles at the end.
+        order = sorted(definitions, key=lambda k: -conditions[k[1]].distance[1])
+        data = _run_cached(store, executor, optimum_task, {k: definitions[k] for k in order}, tick)
+        computed += total - stored
+        for i, c in enumerate(field_):
+            judged[c].append(CandidateResult(c, [judge_cell(cond, data[(i, j)]) for j, cond in enumerate(conditions)]))
+        if replicate == 0:
+            best = max(judged[c][0].agreement for c in field_)
+            field_ = [c for c in field_ if judged[c][0].agreement >= best - race_margin]
+    results = [judged[c][0] for c in candidates]
+    return Selection(results, judged, seed, train_pairs, test_pairs, computed, time.perf_counter() - started)
+
+
+def _run_cached(store, executor, task, definitions: dict, on_done: Callable[[], None] | None = None) -> dict:
+    """``task(definition)`` for every definition not yet in ``store``; all results, by key."""
+    data = {}
+    futures = {}
     for key, definition in definitions.items():
         stored = store.optimum(definition)
         if stored is not None:
             data[key] = stored
         else:
-            pending[key] = definition
-    # Longest first (long ranges, many candidates to tune) so no worker idles at the end.
-    order = sorted(pending, key=lambda k: -conditions[k[1]].distance[1])
-    futures = {executor.submit(optimum_task, pending[k]): k for k in order}
-    total = len(definitions)
-    if on_cell is not None:
-        on_cell(len(data), total)
+            futures[executor.submit(task, definition)] = key
     while futures:
         for future in executor.wait_first(list(futures)):
             key = futures.pop(future)
-            result = future.result()
-            store.save_optimum(definitions[key], result)
-            data[key] = result
-            if on_cell is not None:
-                on_cell(len(data), total)
-    results = [CandidateResult(c, [judge_cell(cond, data[(i, j)]) for j, cond in enumerate(conditions)])
-               for i, c in enumerate(candidates)]
-    return Selection(results, seed, train_pairs, test_pairs, len(pending), time.perf_counter() - started)
+            data[key] = future.result()
+            store.save_optimum(definitions[key], data[key])
+            if on_done is not None:
+                on_done()
+    return data
+
+
+@dataclass(frozen=True)
+class BayesComparison:
+    """The Bayes policy of the one-dimensional task beside every tuned family, on the same test pairs."""
+
+    condition: Condition
+    bayes: float
+    beaten_by: list[tuple[str, float, float]]  # (family, lead over Bayes, its standard error), test pairs
+    best_one_dimensional: tuple[str, float]  # the best 1-D family on test, and its shortfall from Bayes
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"noise": self.condition.noise, "distance": list(self.condition.distance),
+                "bayes": round(self.bayes, 2),
+                "beaten_by": [{"family": f, "lead": round(lead, 2), "standard_error": round(se, 2)}
+                              for f, lead, se in self.beaten_by],
+                "best_one_dimensional": {"family": self.best_one_dimensional[0],
+                                         "below_bayes": round(self.best_one_dimensional[1], 2)}}
+
+
+def compare_with_bayes(store, executor, candidate: Candidate, seed: int = 1993, train_pairs: int = 150,
+                       test_pairs: int = 300, noise_levels: Sequence[float] = PAPER_NOISE,
+                       distances: Sequence[tuple[float, float]] = PAPER_DISTANCES) -> list[BayesComparison]:
+    """Where a family beats the Bayes policy of the one-dimensional task under ``candidate``, and by how much.
+
+    A family beats it when its mean lead on the test pairs exceeds two standard errors of the
+    paired per-trial difference. Uses (and fills) the same store as :func:`select`.
+    """
+    conditions = [Condition(w, d) for d in distances for w in noise_levels]
+    optima = {i: cell_definition(candidate, c, seed, train_pairs, test_pairs) for i, c in enumerate(conditions)}
+    tuned = _run_cached(store, executor, optimum_task, optima)
+    bayes = _run_cached(store, executor, bayes_task, {i: bayes_definition(d) for i, d in optima.items()})
+    out = []
+    for i, condition in enumerate(conditions):
+        policy = np.asarray(bayes[i]["bayes_trials"])
+        beaten_by = []
+        best_1d = ("", -math.inf)
+        for family in tuned[i]["families"]:
+            difference = np.asarray(family["test_trials"]) - policy
+            lead, se = float(difference.mean()), float(difference.std(ddof=1) / math.sqrt(len(difference)))
+            if lead > 2 * se:
+                beaten_by.append((family["family"], lead, se))
+            if family["family"] in ONE_DIMENSIONAL_FAMILIES and lead > best_1d[1]:
+                best_1d = (family["family"], lead)
+        out.append(BayesComparison(condition, float(bayes[i]["bayes"]), sorted(beaten_by, key=lambda b: -b[1]),
+                                   (best_1d[0], -best_1d[1])))
+    return out
+
+
+def bayes_markdown(candidate: Candidate, comparisons: Sequence[BayesComparison]) -> str:
+    lines = [f"## The Bayes policy under {candidate.name}", "",
+             "The Bayes policy of the one-dimensional task (read straight ahead, move on the normal, stop) on the same "
+             "test pairs as the families; a family *beats* it when its mean lead exceeds two standard errors of the "
+             "paired difference.", "",
+             "| cell | Bayes | families that beat it (lead ± s.e.) | best one-dimensional family, below Bayes by |",
+             "|---|---|---|---|"]
+    for c in comparisons:
+        beaten = ", ".join(f"{f} +{lead:.0f} ± {se:.0f}" for f, lead, se in c.beaten_by) or "none"
+        lines.append(f"| {c.condition.label()} | {c.bayes:.0f} | {beaten} | {c.best_one_dimensional[0]} "
+                     f"{c.best_one_dimensional[1]:.0f} |")
+    return "\n".join(lines) + "\n"
 
 
 # ----------------------------------------------------------------------------- reporting
@@ -264,8 +378,18 @@ def select(store, executor, candidates: Sequence[Candidate], seed: int = 1993, t
 
 def _cell_text(c: CellWinner) -> str:
     mark = "✓" if c.agrees else "✗" if c.agrees is not None else ""
-    lead = "" if c.lead is None else f" +{c.lead:.0f}" if c.lead >= 0 else f" {c.lead:.0f}"
-    return f"{mark} {c.family}{lead}"
+    if c.lead is None:
+        return f"{mark} {c.family}"
+    return f"{mark} {c.family} {c.lead:+.0f}±{c.lead_standard_error or 0:.0f}"
+
+
+def _cells_table(r: CandidateResult) -> list[str]:
+    noise = sorted({c.condition.noise for c in r.cells})
+    lines = ["| range | " + " | ".join(f"w = {w:g}" for w in noise) + " |", "|---|" + "---|" * len(noise)]
+    for distance in sorted({c.condition.distance for c in r.cells}):
+        row = {c.condition.noise: c for c in r.cells if c.condition.distance == distance}
+        lines.append(f"| {distance[0]:g}–{distance[1]:g} | " + " | ".join(_cell_text(row[w]) for w in noise) + " |")
+    return lines
 
 
 def markdown(selection: Selection) -> str:
@@ -276,20 +400,22 @@ def markdown(selection: Selection) -> str:
         f"Every baseline family tuned on {selection.train_pairs} training pairs and scored on "
         f"{selection.test_pairs} test pairs per cell (seed {selection.seed}); a cell's winner is the family with "
         "the best training fitness; ✓ = its class (proportional / check / no monitoring / periodic) is that of "
-        "Table 1's entry (monitorgp.analysis.paper). The number after the family is its lead in test fitness "
-        "over the best family of another class.", "",
-        f"**Chosen: {chosen.candidate.name}** — {chosen.agreement} of {chosen.judged} cells agree.", "",
-        "| candidate | agree | Table 1 marks shared |", "|---|---|---|",
+        "Table 1's entry (monitorgp.analysis.paper). After the family: its lead in test fitness over the best "
+        "family (by training) of another class, ± the standard error of the paired difference. Candidates within "
+        "one cell of the best count are judged again on independent pairs (replicates) and ranked by their mean.", "",
+        f"**Chosen: {chosen.candidate.name}** — {selection.mean_agreement(chosen):g} of {chosen.judged} cells agree "
+        "(mean over its replicates).", "",
+        "| candidate | agree (replicate 1) | every replicate | mean | Table 1 marks shared (replicate 1) |",
+        "|---|---|---|---|---|",
     ]
-    for r in sorted(selection.results, key=lambda r: (-r.agreement, text_distance(r.candidate))):
+    for r in sorted(selection.results, key=lambda r: (-selection.mean_agreement(r), text_distance(r.candidate))):
         shared, marks = r.attribute_agreement
-        lines.append(f"| {r.candidate.name} | {r.agreement} / {r.judged} | {shared} / {marks} |")
+        runs = selection.replicates.get(r.candidate, [r])
+        lines.append(f"| {r.candidate.name} | {r.agreement} / {r.judged} | {', '.join(str(x.agreement) for x in runs)} "
+                     f"| {selection.mean_agreement(r):g} | {shared} / {marks} |")
     for r in selection.results:
-        lines += ["", f"## {r.candidate.name}: {r.agreement} of {r.judged}", ""]
-        noise = sorted({c.condition.noise for c in r.cells})
-        lines += ["| range | " + " | ".join(f"w = {w:g}" for w in noise) + " |",
-                  "|---|" + "---|" * len(noise)]
-        for distance in sorted({c.condition.distance for c in r.cells}):
-            row = {c.condition.noise: c for c in r.cells if c.condition.distance == distance}
-            lines.append(f"| {distance[0]:g}–{distance[1]:g} | " + " | ".join(_cell_text(row[w]) for w in noise) + " |")
+        runs = selection.replicates.get(r.candidate, [r])
+        for number, run in enumerate(runs, 1):
+            lines += ["", f"## {r.candidate.name}, replicate {number}: {run.agreement} of {run.judged}", ""]
+            lines += _cells_table(run)
     return "\n".join(lines) + "\n"

@@ -26,6 +26,8 @@ def model_select(
     seed: int = typer.Option(1993, "--seed", "-s", help="Seed of every cell's training and test pairs."),
     workers: int | None = _WORKERS,
     scheduler: str | None = _SCHEDULER,
+    bayes: bool = typer.Option(True, "--bayes/--no-bayes",
+                               help="Also score the Bayes policy under the chosen model and name the families that beat it."),
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Tune every baseline family in every cell of the paper's grid under each candidate model and
@@ -55,20 +57,26 @@ def model_select(
         with _open_store(db) as store, progress:
             selection = ms.select(store, executor, chosen, seed, pairs, test_pairs,
                                   on_cell=lambda done, total: progress.update(task, completed=done, total=total))
+            comparisons = (ms.compare_with_bayes(store, executor, selection.chosen.candidate, seed, pairs, test_pairs)
+                           if bayes else [])
     except StoreError as exc:
         raise UserError(str(exc)) from None
     finally:
         executor.close()
     text = ms.markdown(selection)
+    data = selection.as_dict()
+    if comparisons:
+        text += "\n" + ms.bayes_markdown(selection.chosen.candidate, comparisons)
+        data["bayes"] = [c.as_dict() for c in comparisons]
     if out is not None:
         try:
             out.mkdir(parents=True, exist_ok=True)
             (out / "model_selection.md").write_text(text)
-            (out / "model_selection.json").write_text(json.dumps(selection.as_dict(), indent=1))
+            (out / "model_selection.json").write_text(json.dumps(data, indent=1))
         except OSError as exc:
             raise UserError(f"--out: cannot write to {out} ({exc.strerror or exc})") from None
     if as_json:
-        typer.echo(json.dumps(selection.as_dict(), indent=1))
+        typer.echo(json.dumps(data, indent=1))
         return
     say = Console(highlight=False)
     say.print(text, markup=False, soft_wrap=True, end="")

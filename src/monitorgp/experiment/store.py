@@ -344,9 +344,12 @@ class Store:
             if row is not None:
                 stored = json.loads(row[1])
                 if stored != json.loads(json.dumps(definition)):
+                    # A study stored under another model resumes when asked for that model by name.
+                    hint = (" (to resume it, ask for the model it was run with, e.g. --model small-obstacle)"
+                            if stored.get("sim") != json.loads(json.dumps(definition.get("sim"))) else "")
                     raise StoreError(
                         f"{self.path}: experiment {name!r} is stored with a different definition "
-                        f"({_first_difference(stored, definition)}); use another --db or rename the experiment"
+                        f"({_first_difference(stored, definition)}){hint}; use another --db or rename the experiment"
                     )
                 experiment_id = row[0]
             else:

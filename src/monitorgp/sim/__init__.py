@@ -9,7 +9,15 @@ from .evaluator import (
     thread_count,
     trace,
 )
-from .params import DEFAULT_PARAMS, MODELS, SMALL_OBSTACLE, STORED_BASE, SimParams, model
+from .params import (
+    DEFAULT_PARAMS,
+    LARGE_OBSTACLE,
+    MODELS,
+    SMALL_OBSTACLE,
+    STORED_BASE,
+    SimParams,
+    model,
+)
 from .world import (
     TEST_STREAM,
     TRAIN_STREAM,
@@ -25,6 +33,7 @@ from .world import (
 
 __all__ = [
     "DEFAULT_PARAMS",
+    "LARGE_OBSTACLE",
     "MODELS",
     "SMALL_OBSTACLE",
     "STORED_BASE",

@@ -15,7 +15,7 @@ class SimParams:
     """Every constant of the simulator, with the model's default values."""
 
     step_length: float = 0.1  # distance of one MOVE
-    obstacle_size: float = 1.0  # side of the square obstacle, centred on the origin
+    obstacle_size: float = 7.0  # side of the square obstacle, centred on the origin (chosen: docs/model.md)
     sensor_range: float = 50.0  # reading when nothing is ahead within range
     goal_radius: float = 0.05  # EVA 0 is 1 when touching the obstacle this close to the goal
     step_budget: int = 1000  # executed commands per trial (a LOOP header counts once per entry)
@@ -31,8 +31,8 @@ class SimParams:
     language: Language = DEFAULT_LANGUAGE
     # The goal's place on its face: uniform within ±goal_spread × half the face's length of its
     # middle (0: always the middle). Drawn per pair; where the obstacle's edges are, relative to
-    # the goal, is then unknown to the robot.
-    goal_spread: float = field(default=0.0, metadata=added_later(0.0))
+    # the goal, is then unknown to the robot, so seeing the face 45° aside is no exact range cue.
+    goal_spread: float = field(default=0.5, metadata=added_later(0.0))
 
     def __post_init__(self) -> None:
         for name in ("step_length", "obstacle_size", "sensor_range", "closeness_scale"):
@@ -74,12 +74,18 @@ class SimParams:
 
 DEFAULT_PARAMS = SimParams()
 
+#: The model chosen by the optimum (docs/model.md, `monitorgp model-select`): a 7 × 7 obstacle, the
+#: goal anywhere within half the half-face of its face's middle. The default; named, so that
+#: studies made with it can be asked for by name should the default change again.
+LARGE_OBSTACLE = SimParams(obstacle_size=7.0, goal_spread=0.5)
+
 #: The model of the first reconstruction (SPEC §2 as first written): a 1 × 1 obstacle with the goal
 #: in the middle of its face. Kept by name so that studies made with it can be rerun and resumed.
 SMALL_OBSTACLE = SimParams(obstacle_size=1.0, goal_spread=0.0)
 
 #: Named models (``--model``, ``model = "..."`` in experiment files); "default" is SimParams().
-MODELS: dict[str, SimParams] = {"default": DEFAULT_PARAMS, "small-obstacle": SMALL_OBSTACLE}
+MODELS: dict[str, SimParams] = {"default": DEFAULT_PARAMS, "large-obstacle": LARGE_OBSTACLE,
+                                "small-obstacle": SMALL_OBSTACLE}
 
 #: Stored simulator parameters are read on top of this: a field a store lacks was added after it
 #: was written, and this model holds the value that behaves as before (docs/model.md).

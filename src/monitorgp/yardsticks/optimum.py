@@ -20,6 +20,7 @@ from ..config import build, to_dict
 from ..language import parse_program
 from ..sim import STORED_BASE, TEST_STREAM, Condition, SimParams, evaluate
 from .baselines import FAMILIES, tune
+from .bayes import BayesPolicy, run_bayes
 
 #: Bump when a family's grid or programs change: optima stored under an older version are not reused.
 BASELINES_VERSION = 2
@@ -77,3 +78,18 @@ def optimum_task(definition: dict[str, Any], threads: int | None = 1) -> dict[st
         "nothing_trials": [round(float(v), 3) for v in nothing],
         "seconds": time.perf_counter() - started,
     }
+
+
+def bayes_definition(definition: dict[str, Any]) -> dict[str, Any]:
+    """The definition of the Bayes policy's score on an optimum's test pairs (stored beside it)."""
+    return {**definition, "yardstick": "bayes"}
+
+
+def bayes_task(definition: dict[str, Any]) -> dict[str, Any]:
+    """The Bayes policy of the one-dimensional task on the definition's test pairs, trial by trial."""
+    started = time.perf_counter()
+    condition, sim = definition_params(definition)
+    test = condition.trials(definition["test_seed"], definition["test_pairs"], sim, stream=TEST_STREAM)
+    result = run_bayes(test, condition.distance, sim, BayesPolicy(condition.noise, condition.distance, sim))
+    return {"bayes": result.test_fitness, "bayes_trials": [round(float(v), 3) for v in result.trial_fitness],
+            "readings": result.readings, "seconds": time.perf_counter() - started}
