@@ -1,6 +1,6 @@
 """Wall time of the yardsticks of the whole paper grid (15 cells), as `monitorgp yardsticks` runs them.
 
-Each cell: the five baseline families tuned on the training pairs of its 10 runs (150 pairs),
+Each cell: the ten baseline families tuned on the training pairs of its 10 runs (150 pairs),
 the Bayes policy on the 30 test pairs and on 200 simulated pairs (its bound), the relaxation upper
 bound, the clairvoyant bound. Cells run in parallel on the local executor.
 

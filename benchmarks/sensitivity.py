@@ -1,9 +1,11 @@
 """Model sensitivity: how the tuned strategy families rank in every cell under model variants.
 
-For each model variant (SimParams overrides) and each cell of the paper grid, every baseline family
-of ``monitorgp.yardsticks.baselines`` is tuned on training pairs and scored on test pairs, with
-doing nothing beside them. This is what decides which strategy *can* win a cell, whatever the
-search finds: the evidence behind the model choices discussed in docs/replication.md.
+For each model variant (SimParams overrides of the ``small-obstacle`` model, with which
+docs/results/sensitivity.md was made) and each cell of the paper grid, every baseline family of
+``monitorgp.yardsticks.baselines`` is tuned on training pairs and scored on test pairs, with doing
+nothing beside them. Superseded for choosing the model by ``monitorgp model-select``, which
+counts the agreement with Table 1 by one rule, races close candidates on fresh pairs and keeps
+every tuned cell in a store (docs/model.md, section 7).
 
     python benchmarks/sensitivity.py                       # the variants below, Markdown
     python benchmarks/sensitivity.py --variant monitor_cost=2 --variant step_length=0.05 --json
@@ -17,7 +19,7 @@ from dataclasses import replace
 
 from monitorgp import strategies
 from monitorgp.config import parse_scalar
-from monitorgp.sim import DEFAULT_PARAMS, TEST_STREAM, Condition, evaluate
+from monitorgp.sim import SMALL_OBSTACLE, TEST_STREAM, Condition, evaluate
 from monitorgp.yardsticks.baselines import tune_all
 
 NOISE = (0.0, 0.2, 1.0, 3.0, 5.0)
@@ -26,7 +28,7 @@ VARIANTS = ("", "monitor_cost=2", "monitor_cost=20", "step_length=0.05", "obstac
 
 
 def variant_params(text: str):
-    params = DEFAULT_PARAMS
+    params = SMALL_OBSTACLE
     for item in filter(None, text.split(",")):
         key, _, value = item.partition("=")
         params = replace(params, **{key.strip(): parse_scalar(value.strip())})

@@ -119,8 +119,8 @@ def test_spread_is_left_out_of_definitions_at_its_neutral_value():
 
 
 def test_the_default_model_is_a_named_model_and_small_obstacle_is_todays():
-    assert MODELS["default"] == DEFAULT_PARAMS == SimParams() == MODELS["large-obstacle"]
-    assert DEFAULT_PARAMS.obstacle_size == 7.0 and DEFAULT_PARAMS.goal_spread == 0.5
+    assert MODELS["default"] == DEFAULT_PARAMS == SimParams() == MODELS["selected"]
+    assert (DEFAULT_PARAMS.obstacle_size, DEFAULT_PARAMS.goal_spread, DEFAULT_PARAMS.monitor_cost) == (10.0, 0.5, 20.0)
     assert MODELS["small-obstacle"] == SMALL_OBSTACLE
     assert SMALL_OBSTACLE.obstacle_size == 1.0 and SMALL_OBSTACLE.goal_spread == 0.0
 

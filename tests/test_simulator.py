@@ -81,7 +81,7 @@ def test_moving_the_whole_distance_in_steps_touches_without_overshoot():
 def test_noise_free_reading_is_the_true_distance(face):
     (t,) = run("SETCOURSEGOAL; MONITOR EVA 3", distances=3.7, faces=face)
     assert t.monitoring_points[0]["value"] == pytest.approx(3.7, abs=1e-12)
-    assert t.measures["monitor_cost"] == 10
+    assert t.measures["monitor_cost"] == DEFAULT_PARAMS.monitor_cost == 20
     assert t.measures["readings"] == 1
 
 
@@ -115,7 +115,7 @@ def test_reading_is_clamped_at_zero():
 
 def test_monitor_of_other_evas_costs_energy_but_reads_nothing():
     (t,) = run("MONITOR EVA 0; MONITOR EVA 1; MONITOR EVA 2; LOOP EVA 3 TIMES; MOVE")
-    assert t.measures["monitor_cost"] == 30
+    assert t.measures["monitor_cost"] == 3 * DEFAULT_PARAMS.monitor_cost
     assert t.measures["readings"] == 0
     assert t.measures["moves"] == 0  # EVA 3 was never read: LOOP EVA 3 repeats 0 times
 
@@ -388,7 +388,7 @@ def test_fitness_formula():
     assert m["final_distance"] == pytest.approx(4.3 - 2.0)
     expected = 1000 + 500 * math.exp(-m["final_distance"]) - m["energy"] - 1000 * m["hits"]
     assert m["fitness"] == pytest.approx(expected)
-    assert m["energy"] == pytest.approx(0.5 + 10 + 20 * 0.5)
+    assert m["energy"] == pytest.approx(0.5 + DEFAULT_PARAMS.monitor_cost + 20 * 0.5)
 
 
 def test_fitness_parameters_are_configurable():

@@ -11,7 +11,7 @@ from monitorgp import strategies
 from monitorgp.sim import DEFAULT_PARAMS, SMALL_OBSTACLE, make_trials, trace
 
 STEP = DEFAULT_PARAMS.step_length
-SPREAD_MODEL = DEFAULT_PARAMS  # 7 × 7, the goal anywhere within 1.75 of its face's middle
+SPREAD_MODEL = DEFAULT_PARAMS  # 10 × 10, the goal anywhere within 2.5 of its face's middle
 
 
 def moves_after_each_reading(trial):
@@ -87,7 +87,7 @@ def test_check_looks_aside_and_stops_when_the_obstacle_is_seen(w):
 
 @pytest.mark.parametrize("w", [0.2, 5.0])
 def test_check_stops_at_first_sight_within_the_goals_distance_to_the_edge_it_looks_at(w):
-    """With the goal off the middle of a 7 × 7 face (the default model), where the cue fires varies with it."""
+    """With the goal off the middle of a 10 × 10 face (the default model), where the cue fires varies with it."""
     half = SPREAD_MODEL.obstacle_size / 2
     finals = []
     for t in traced("check", w=w, count=60, params=SPREAD_MODEL):

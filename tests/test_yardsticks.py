@@ -201,7 +201,7 @@ def test_check_looks_aside_for_a_noise_free_cue_and_beats_the_one_dimensional_op
 
 
 def test_in_the_default_model_the_aside_cue_is_coarse_and_the_bayes_policy_beats_check():
-    """With the goal off the middle of a 7 × 7 face the same check loses to the 1-D Bayes policy."""
+    """With the goal off the middle of a 10 × 10 face the same check loses to the 1-D Bayes policy."""
     program = parse_program(check(5, 8, 10).text)
     test = Condition(1.0, (1, 4)).trials(11, 300, stream=TEST_STREAM)
     difference = evaluate(program, test).measure("fitness")[0] - np.array(run_bayes(test, (1, 4)).trial_fitness)

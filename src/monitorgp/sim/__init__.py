@@ -11,8 +11,8 @@ from .evaluator import (
 )
 from .params import (
     DEFAULT_PARAMS,
-    LARGE_OBSTACLE,
     MODELS,
+    SELECTED,
     SMALL_OBSTACLE,
     STORED_BASE,
     SimParams,
@@ -33,7 +33,7 @@ from .world import (
 
 __all__ = [
     "DEFAULT_PARAMS",
-    "LARGE_OBSTACLE",
+    "SELECTED",
     "MODELS",
     "SMALL_OBSTACLE",
     "STORED_BASE",

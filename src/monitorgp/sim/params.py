@@ -15,7 +15,7 @@ class SimParams:
     """Every constant of the simulator, with the model's default values."""
 
     step_length: float = 0.1  # distance of one MOVE
-    obstacle_size: float = 7.0  # side of the square obstacle, centred on the origin (chosen: docs/model.md)
+    obstacle_size: float = 10.0  # side of the square obstacle, centred on the origin (chosen: docs/model.md)
     sensor_range: float = 50.0  # reading when nothing is ahead within range
     goal_radius: float = 0.05  # EVA 0 is 1 when touching the obstacle this close to the goal
     step_budget: int = 1000  # executed commands per trial (a LOOP header counts once per entry)
@@ -23,7 +23,7 @@ class SimParams:
     move_cost: float = 0.5
     turn_cost: float = 0.5  # TURNLEFT / TURNRIGHT
     setcourse_cost: float = 0.5  # SETCOURSEGOAL
-    monitor_cost: float = 10.0  # MONITOR on any EVA
+    monitor_cost: float = 20.0  # MONITOR on any EVA (chosen: docs/model.md; SPEC's first value 10)
     base_reward: float = 1000.0  # fitness = base + closeness·exp(−d/scale) − energy − hits·penalty
     closeness_reward: float = 500.0
     closeness_scale: float = 1.0
@@ -74,18 +74,17 @@ class SimParams:
 
 DEFAULT_PARAMS = SimParams()
 
-#: The model chosen by the optimum (docs/model.md, `monitorgp model-select`): a 7 × 7 obstacle, the
-#: goal anywhere within half the half-face of its face's middle. The default; named, so that
-#: studies made with it can be asked for by name should the default change again.
-LARGE_OBSTACLE = SimParams(obstacle_size=7.0, goal_spread=0.5)
+#: The model chosen by the optimum (docs/model.md, `monitorgp model-select`): a 10 × 10 obstacle,
+#: the goal anywhere within 2.5 of its face's middle, a reading costing 20. The default; named, so
+#: that studies made with it can be asked for by name should the default change again.
+SELECTED = SimParams(obstacle_size=10.0, goal_spread=0.5, monitor_cost=20.0)
 
 #: The model of the first reconstruction (SPEC §2 as first written): a 1 × 1 obstacle with the goal
 #: in the middle of its face. Kept by name so that studies made with it can be rerun and resumed.
-SMALL_OBSTACLE = SimParams(obstacle_size=1.0, goal_spread=0.0)
+SMALL_OBSTACLE = SimParams(obstacle_size=1.0, goal_spread=0.0, monitor_cost=10.0)
 
 #: Named models (``--model``, ``model = "..."`` in experiment files); "default" is SimParams().
-MODELS: dict[str, SimParams] = {"default": DEFAULT_PARAMS, "large-obstacle": LARGE_OBSTACLE,
-                                "small-obstacle": SMALL_OBSTACLE}
+MODELS: dict[str, SimParams] = {"default": DEFAULT_PARAMS, "selected": SELECTED, "small-obstacle": SMALL_OBSTACLE}
 
 #: Stored simulator parameters are read on top of this: a field a store lacks was added after it
 #: was written, and this model holds the value that behaves as before (docs/model.md).
