@@ -360,10 +360,14 @@ def test_candidates_parse_and_refuse_bad_fields():
     c = ms.Candidate.parse("obstacle_size=5, goal_spread=0.9")
     assert c.params == replace(SMALL_OBSTACLE, obstacle_size=5.0, goal_spread=0.9)
     assert c.name == "obstacle_size=5, goal_spread=0.9"
-    with pytest.raises(ValueError, match="expected FIELD=NUMBER"):
+    with pytest.raises(ValueError, match="unknown field 'size'"):
         ms.Candidate.parse("size=5")
     with pytest.raises(ValueError, match="goal_spread"):
         ms.Candidate.parse("goal_spread=2")
+    with pytest.raises(ValueError, match="expected FIELD=VALUE"):
+        ms.Candidate.parse("obstacle_size")
+    budget = ms.Candidate.parse("step_budget=500")
+    assert budget.params.step_budget == 500 and isinstance(budget.params.step_budget, int)
     candidates = ms.default_candidates()
     assert len(candidates) == len(ms.OBSTACLE_SIZES) * len(ms.GOAL_SPREADS) + 2 * len(ms.MONITOR_COST_GEOMETRIES)
     assert len({c.params for c in candidates}) == len(candidates)

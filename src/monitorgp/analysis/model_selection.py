@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config import ConfigError, build, parse_scalar
 from ..sim import SMALL_OBSTACLE, Condition, SimParams
 from ..yardsticks.baselines import BESIDE_FAMILIES, ONE_DIMENSIONAL_FAMILIES
 from ..yardsticks.optimum import bayes_definition, bayes_task, optimum_definition, optimum_task
@@ -45,23 +46,17 @@ class Candidate:
 
     @classmethod
     def parse(cls, text: str) -> Candidate:
-        """``"obstacle_size=5,goal_spread=0.9"`` (ValueError naming the part that is wrong)."""
-        changes = []
-        fields = set(SimParams.__dataclass_fields__) - {"language"}
+        """``"obstacle_size=5,goal_spread=0.9"`` (ConfigError naming the part that is wrong)."""
+        values: dict[str, Any] = {}
         for item in filter(None, (part.strip() for part in text.split(","))):
             key, sep, value = item.partition("=")
-            key = key.strip()
-            if not sep or key not in fields:
-                raise ValueError(f"expected FIELD=NUMBER with a simulator field ({', '.join(sorted(fields))}), "
-                                 f"got {item!r}")
-            try:
-                number = float(value)
-            except ValueError:
-                raise ValueError(f"{key}: expected a number, got {value.strip()!r}") from None
-            changes.append((key, number))
-        candidate = cls(tuple(changes))
-        candidate.params  # noqa: B018  (SimParams checks the values)
-        return candidate
+            if not sep or not key.strip():
+                raise ConfigError(f"expected FIELD=VALUE, got {item!r}")
+            values[key.strip()] = parse_scalar(value)
+        if "language" in values:
+            raise ConfigError("the language is not a model value")
+        params = build(SimParams, values, "--candidate", SMALL_OBSTACLE)  # checks names, types, ranges
+        return cls(tuple((key, getattr(params, key)) for key in values))
 
 
 def text_distance(candidate: Candidate) -> tuple:

@@ -9,6 +9,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from ..config import ConfigError
 from .common import JSON_OPTION, UserError, app, check_positive
 from .experiments import _SCHEDULER, _WORKERS, DEFAULT_DB, _open_store
 
@@ -43,8 +44,8 @@ def model_select(
         raise UserError(f"--out: {out} exists and is not a directory")
     try:
         chosen = [ms.Candidate.parse(text) for text in candidates] or ms.default_candidates()
-    except ValueError as exc:
-        raise UserError(f"--candidate: {exc}") from None
+    except ConfigError as exc:
+        raise UserError(str(exc) if str(exc).startswith("--candidate") else f"--candidate: {exc}") from None
     try:
         executor = make_executor(workers, scheduler)
     except ExecutorError as exc:
