@@ -7,7 +7,6 @@ grid order) and the winner is scored on the test pairs.
 * ``periodic(s, t)``: face the goal; repeat: read, stop if the reading ≤ t, move s;
 * ``PR(c, t, R)``: face the goal; up to R times: read, stop if ≤ t, move c·⌊reading⌋;
 * ``DPR(c, b, t, R)``: as PR, plus a fixed move b after every reading;
-* ``blind(m)``: face the goal, move m, stop;
 * ``PR²(t, R, b, m)``: a blind approach of m; up to R times: read, stop if ≤ t, move b, then
   0.1·⌊reading⌋² (nested ``LOOP EVA 3``);
 * ``blind(m)``: face the goal, move m, stop;
@@ -140,16 +139,29 @@ def pass_beside(side: int, length: int) -> Candidate:
     return Candidate("pass-beside", {"side": side / 10, "L": length / 10}, _program(lines))
 
 
-def check(s: int, readings: int, blind: int = 0, after: int = 0, both_sides: bool = False) -> Candidate:
-    # ENABLE after the first IF: the first reading (nothing read before it) is never served, so the
-    # handler runs only when the obstacle comes into view after having been out of view.
-    look = ["TURNLEFT", "MONITOR EVA 3", "IF EVA 3 <= 10.0 THEN STOP", *(["ENABLE EVA 3"] if after else []),
-            "TURNRIGHT"]
+def _look_aside(both_sides: bool, stop_on_sight: bool, enable: bool) -> list[str]:
+    """Turn 45° left, read (and stop if the obstacle is seen), turn back; optionally the right side too.
+
+    ``enable`` puts ENABLE EVA 3 after the first reading: that reading (nothing read before it) is
+    never served, so the EVA 3 handler runs only when the obstacle comes into view after having
+    been out of view.
+    """
+    stop = ["IF EVA 3 <= 10.0 THEN STOP"] if stop_on_sight else []
+    look = ["TURNLEFT", "MONITOR EVA 3", *stop, *(["ENABLE EVA 3"] if enable else []), "TURNRIGHT"]
     if both_sides:
-        look += ["TURNRIGHT", "MONITOR EVA 3", "IF EVA 3 <= 10.0 THEN STOP", "TURNLEFT"]
+        look += ["TURNRIGHT", "MONITOR EVA 3", *stop, "TURNLEFT"]
+    return look
+
+
+def _handler(lines: list[str]) -> str:
+    return "EVA 3 HANDLER:\n" + "".join(f"  {line}\n" for line in lines)
+
+
+def check(s: int, readings: int, blind: int = 0, after: int = 0, both_sides: bool = False) -> Candidate:
+    look = _look_aside(both_sides, stop_on_sight=True, enable=bool(after))
     text = _program(["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), *look, *moves(s)])
     if after:  # the handler runs right after the MONITOR, still looking aside; the IF then stops
-        text += "EVA 3 HANDLER:\n" + "".join(f"  {line}\n" for line in ["SETCOURSEGOAL", *moves(after)])
+        text += _handler(["SETCOURSEGOAL", *moves(after)])
     parameters = {"m": blind / 10, "s": s / 10, "a": after / 10, "sides": 2 if both_sides else 1,
                   "readings": readings}
     return Candidate("check", parameters, text)
@@ -157,13 +169,10 @@ def check(s: int, readings: int, blind: int = 0, after: int = 0, both_sides: boo
 
 def check_then_pr(s: int, readings: int, k: int, t: int, fixed: int = 0, blind: int = 0,
                   both_sides: bool = False) -> Candidate:
-    look = ["TURNLEFT", "MONITOR EVA 3", "ENABLE EVA 3", "TURNRIGHT"]
-    if both_sides:
-        look += ["TURNRIGHT", "MONITOR EVA 3", "TURNLEFT"]
+    look = _look_aside(both_sides, stop_on_sight=False, enable=True)
     text = _program(["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), *look, *moves(s)])
-    handler = ["SETCOURSEGOAL", "MONITOR EVA 3", _threshold(t), *(["MOVE"] * fixed), "LOOP EVA 3 TIMES",
-               *([f"LOOP {k} TIMES"] if k > 1 else []), "MOVE"]
-    text += "EVA 3 HANDLER:\n" + "".join(f"  {line}\n" for line in handler)
+    text += _handler(["SETCOURSEGOAL", "MONITOR EVA 3", _threshold(t), *(["MOVE"] * fixed), "LOOP EVA 3 TIMES",
+                      *([f"LOOP {k} TIMES"] if k > 1 else []), "MOVE"])
     parameters = {"m": blind / 10, "s": s / 10, "c": k / 10, "t": t / 10, "b": fixed / 10,
                   "sides": 2 if both_sides else 1, "readings": readings}
     return Candidate("check-then-PR", parameters, text)
