@@ -205,7 +205,7 @@ def test_measures_of_the_reading():
     r = read_strategy(strategies.load("pr"), make_trials(2, 30, (2, 10), 0.2, stream=TEST_STREAM))
     assert r.measures["pr_constant"] == pytest.approx(0.4)
     assert 0.9 < r.measures["pr_share"] <= 1.0
-    assert r.measures["monitor_cost"] == pytest.approx(10 * r.measures["readings"])
+    assert r.measures["monitor_cost"] == pytest.approx(DEFAULT_PARAMS.monitor_cost * r.measures["readings"])
 
 
 # ----------------------------------------------------------------------------- statistics

@@ -12,6 +12,7 @@ import pytest
 from monitorgp import strategies
 from monitorgp.cli import run
 from monitorgp.language import format_program
+from monitorgp.sim import DEFAULT_PARAMS
 
 
 def cli(capsys, *args):
@@ -51,7 +52,7 @@ def test_simulate_trace_lists_events_with_readings(capsys, tmp_path):
         assert [e["op"] for e in events[:3]] == ["SETCOURSEGOAL", "MONITOR", "LOOP EVA"]
         assert events[1]["value"] == pytest.approx(5.0)
         assert len(events) == trial["steps"] == 3 + 5
-        assert trial["monitors"] == 1 and trial["monitor_cost"] == 10
+        assert trial["monitors"] == 1 and trial["monitor_cost"] == DEFAULT_PARAMS.monitor_cost
 
 
 def test_simulate_is_reproducible_and_seed_dependent(capsys):

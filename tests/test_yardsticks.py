@@ -15,6 +15,7 @@ from monitorgp import strategies
 from monitorgp.analysis.strategy import read_strategy
 from monitorgp.language import parse_program, random_batch
 from monitorgp.sim import (
+    DEFAULT_PARAMS,
     SMALL_OBSTACLE,
     TEST_STREAM,
     Condition,
@@ -162,7 +163,8 @@ def test_noise_free_bayes_policy_reads_once_and_walks_to_the_last_step():
         n = math.ceil(d / 0.1 - 1e-9) - 1  # the last step that does not touch
         assert [e["op"] for e in t.events] == ["SETCOURSEGOAL", "MONITOR"] + ["MOVE"] * n
         assert t.measures["final_distance"] == pytest.approx(d - 0.1 * n, abs=1e-9)
-        assert t.measures["fitness"] == pytest.approx(1000 + 500 * math.exp(-(d - 0.1 * n)) - 0.5 - 10 - 0.5 * n)
+        cost = DEFAULT_PARAMS.monitor_cost
+        assert t.measures["fitness"] == pytest.approx(1000 + 500 * math.exp(-(d - 0.1 * n)) - 0.5 - cost - 0.5 * n)
 
 
 def test_a_known_distance_needs_no_reading():
