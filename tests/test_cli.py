@@ -247,3 +247,36 @@ def test_evolve_bad_config_files(capsys, tmp_path):
     status, _, err = cli(capsys, "evolve", "--config", str(tmp_path / "missing.toml"))
     assert status == 2 and "no such file" in err
     assert not (tmp_path / "r.db").exists()
+
+
+# ----------------------------------------------------------------------------- bounded memory
+
+
+def test_huge_requests_are_refused_up_front_naming_the_limit(capsys, tmp_path):
+    for args in (("simulate", "pr", "--pairs", "100000000"), ("simulate", "pr", "--pairs", "5000", "--trace"),
+                 ("analyze", "pr", "--pairs", "100000000"), ("baselines", "--pairs", "100000000"),
+                 ("baselines", "--test-pairs", "100000000"), ("model-select", "--test-pairs", "100000000"),
+                 ("random", "--length", "100000000"), ("evolve", "--population", "100000000"),
+                 ("evolve", "--set", "sim.step_budget=10000000", "--db", str(tmp_path / "r.db"))):
+        status, out, err = cli(capsys, *args)
+        assert status == 2 and out == "" and err.count("\n") == 1, args
+        assert "at most" in err, (args, err)
+    assert not (tmp_path / "r.db").exists()  # refused before anything was written
+    big = tmp_path / "big.mgp"
+    big.write_text("MAIN:\n" + "  NOP\n" * 300_000)
+    status, _, err = cli(capsys, "show", str(big))
+    assert status == 2 and "at most 1 MiB" in err
+
+
+def test_simulate_gives_the_same_rows_and_mean_in_any_chunking(capsys, monkeypatch):
+    from monitorgp.cli import programs
+
+    args = ("simulate", "dpr", "--noise", "1", "--distance", "2-10", "--pairs", "23", "--seed", "4", "--json")
+    whole = json.loads(cli(capsys, *args)[1])
+    monkeypatch.setattr(programs, "CHUNK_PAIRS", 5)
+    pieces = json.loads(cli(capsys, *args)[1])
+    assert pieces == whole
+    assert [t["trial"] for t in pieces["trials"]] == list(range(23))
+    traced = json.loads(cli(capsys, *args, "--trace")[1])
+    assert [t["fitness"] for t in traced["trials"]] == [t["fitness"] for t in whole["trials"]]
+    assert traced["mean_fitness"] == whole["mean_fitness"]

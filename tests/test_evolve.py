@@ -401,3 +401,12 @@ def test_a_checkpoint_without_reading_driven_shares_reads_back_as_zeros():
     old = GAState.from_bytes(len(head).to_bytes(4, "little") + head + data[4 + size :])
     assert np.array_equal(old.fitness, state.fitness) and not old.reading_driven.any()
     assert len(old.reading_driven) == len(old.fitness)
+
+
+def test_sizes_that_would_not_fit_in_memory_are_refused():
+    from monitorgp.evolve.params import MAX_GENOME_LENGTH, MAX_PAIRS
+
+    for bad in (dict(population=10**6, training_pairs=60), dict(training_pairs=MAX_PAIRS + 1),
+                dict(genome_length=MAX_GENOME_LENGTH + 1), dict(final_selection_pairs=MAX_PAIRS + 1)):
+        with pytest.raises(ValueError, match="at most|in 1"):
+            GAParams(**bad)

@@ -438,3 +438,14 @@ def test_a_setting_added_later_leaves_the_keys_of_stored_runs_unchanged_while_it
     assert calibrated.definition()["ga"]["reading_niche_fraction"] == CALIBRATED.reading_niche_fraction > 0
     assert build(GAParams, calibrated.definition()["ga"], "stored", PAPER_LITERAL) == CALIBRATED
     assert definition_key(calibrated.definition()) != definition_key(before.definition())
+
+
+def test_an_experiment_of_too_many_runs_is_refused_naming_the_file():
+    from monitorgp.config import ConfigError
+
+    text = "[experiment]\nnoise = [0.0, 1.0]\ndistances = ['1-4']\nseeds = 60000\n"
+    with pytest.raises(ConfigError, match=r"big.toml \[experiment\]: at most 100000 runs"):
+        parse_experiment(text, "big.toml", "big")
+    with pytest.raises(ConfigError, match=r"budget.toml: training_pairs: .* noise table"):
+        parse_experiment("[experiment]\nnoise = [0.0]\ndistances = ['1-4']\n[sim]\nstep_budget = 10000000\n",
+                         "budget.toml", "budget")

@@ -459,3 +459,42 @@ def test_invalid_conditions_are_refused():
         make_trials(0, 5, (2, 10), -0.1)
     with pytest.raises(ValueError, match="positive"):
         SimParams(step_length=0)
+
+
+# ----------------------------------------------------------------------------- bounded memory
+
+
+def test_trials_drawn_in_pieces_are_the_trials_drawn_at_once():
+    whole = make_trials(3, 40, (2, 10), 0.5, stream=1)
+    piece = make_trials(3, 15, (2, 10), 0.5, stream=1, first=25)
+    assert np.array_equal(piece.normals, whole.normals[25:])
+    for name in ("start_x", "start_y", "goal_x", "goal_y", "heading", "start_distance"):
+        assert np.array_equal(getattr(piece.pairs, name), getattr(whole.pairs, name)[25:])
+
+
+def test_tables_over_the_limit_are_refused_before_they_are_built(monkeypatch):
+    from monitorgp.sim import evaluator, world
+
+    with pytest.raises(ValueError, match="at most 134217 trials at a time"):
+        make_trials(1, 10**8, (2, 10), 0.2)
+    monkeypatch.setattr(evaluator, "MAX_TABLE_BYTES", 10_000)
+    trials = make_trials(1, 20, (2, 10), 0.2)
+    genomes = random_batch(np.random.default_rng(2), 50, 30)
+    with pytest.raises(ValueError, match="over the limit"):
+        evaluate(genomes, trials)
+    with pytest.raises(ValueError, match="over the limit"):
+        evaluator.trace(genomes.genome(0), trials)
+    monkeypatch.undo()
+    monkeypatch.setattr(world, "MAX_NOISE_TABLE_BYTES", 8 * 1000 * 10)
+    with pytest.raises(ValueError, match="at most 10 trials"):
+        make_trials(1, 11, (2, 10), 0.2)
+
+
+def test_mean_fitness_in_blocks_is_the_evaluators_fitness():
+    from monitorgp.sim import mean_fitness
+
+    trials = make_trials(5, 17, (1, 4), 1.0)
+    genomes = random_batch(np.random.default_rng(9), 301, 30)
+    whole = evaluate(genomes, trials).fitness
+    assert np.array_equal(mean_fitness(genomes, trials, block_bytes=17 * 13 * 8 * 7), whole)
+    assert np.array_equal(mean_fitness(genomes, trials), whole)

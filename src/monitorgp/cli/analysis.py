@@ -26,6 +26,9 @@ from .common import (
 )
 from .experiments import DEFAULT_DB, _open_store
 
+#: Trials a strategy is read from (each is traced command by command).
+MAX_ANALYZED_PAIRS = 2_000
+
 
 @app.command()
 def analyze(
@@ -43,7 +46,7 @@ def analyze(
 
     check_noise(noise)
     condition = Condition(noise, parse_distance(distance))
-    check_positive("--pairs", pairs)
+    check_positive("--pairs", pairs, MAX_ANALYZED_PAIRS)
     genome = load_program(program)
     sim = model_params(model)
     reading = read_strategy(genome, condition.trials(seed, pairs, sim, stream=TEST_STREAM), sim)

@@ -66,10 +66,22 @@ def model_params(name: str) -> SimParams:
     return MODELS[name]
 
 
-def check_positive(option: str, value: int) -> int:
+#: The most training / test pairs a command draws at once: their noise tables stay well within
+#: the evaluator's limit, and tuning or reading strategies on more tells nothing new.
+MAX_TRAINING_PAIRS = 10_000
+MAX_TEST_PAIRS = 20_000
+
+
+def check_positive(option: str, value: int, most: int | None = None) -> int:
     if value <= 0:
         raise UserError(f"{option}: expected a positive integer, got {value}")
+    if most is not None and value > most:
+        raise UserError(f"{option}: at most {most}, got {value}")
     return value
+
+
+#: Program files are read whole; evolved programs have 30 lines, hand-written ones a few hundred.
+MAX_PROGRAM_BYTES = 1 << 20
 
 
 def load_program(spec: str) -> Genome:
@@ -78,6 +90,9 @@ def load_program(spec: str) -> Genome:
     if not path.exists() and spec in strategies.names():
         return strategies.load(spec)
     try:
+        if path.stat().st_size > MAX_PROGRAM_BYTES:
+            raise UserError(f"{spec}: a program file of at most {MAX_PROGRAM_BYTES // 2**20} MiB is expected, "
+                            f"this one has {path.stat().st_size // 2**20} MiB")
         data = path.read_bytes()
     except FileNotFoundError:
         known = ", ".join(strategies.names())

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from ..config import build, to_dict
+from ..config import ConfigError, build, to_dict
 from ..evolve import GAParams
 from ..sim import Condition
 from .common import (
@@ -60,7 +60,16 @@ def evolve(
     if ga_settings not in GA_SETTINGS:
         raise UserError(f"--ga-settings: expected {' or '.join(GA_SETTINGS)}, got {ga_settings!r}")
     ga, sim = resolve_parameters(config, sets, GA_SETTINGS[ga_settings], model_params(model))
-    ga = build(GAParams, explicit, "options", ga)
+    try:
+        ga = build(GAParams, explicit, "options", ga)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
+    from ..experiment.runs import check_sizes
+
+    try:
+        check_sizes(ga, sim)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
     check_positive("--checkpoint-every", checkpoint_every)
     if threads is not None:
         check_positive("--threads", threads)

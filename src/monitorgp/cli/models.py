@@ -10,7 +10,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..config import ConfigError
-from .common import JSON_OPTION, UserError, app, check_positive
+from .common import JSON_OPTION, MAX_TEST_PAIRS, MAX_TRAINING_PAIRS, UserError, app, check_positive
 from .experiments import _SCHEDULER, _WORKERS, DEFAULT_DB, _open_store
 
 
@@ -36,8 +36,8 @@ def model_select(
     from ..analysis import model_selection as ms
     from ..experiment import ExecutorError, StoreError, make_executor
 
-    check_positive("--pairs", pairs)
-    check_positive("--test-pairs", test_pairs)
+    check_positive("--pairs", pairs, MAX_TRAINING_PAIRS)
+    check_positive("--test-pairs", test_pairs, MAX_TEST_PAIRS)
     if workers is not None:
         check_positive("--workers", workers)
     if out is not None and out.exists() and not out.is_dir():

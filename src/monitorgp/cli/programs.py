@@ -12,7 +12,7 @@ from rich.table import Table
 
 from .. import strategies
 from ..language import format_program, random_genome
-from ..sim import evaluate, make_trials, trace
+from ..sim import make_trials, outcomes, trace
 from .common import (
     DISTANCE_OPTION,
     JSON_OPTION,
@@ -27,6 +27,14 @@ from .common import (
     model_params,
     parse_distance,
 )
+
+#: Most pairs ``simulate`` reports (a row each), and with ``--trace`` (every command of each).
+MAX_SIMULATED_PAIRS = 100_000
+MAX_TRACED_PAIRS = 1_000
+#: The longest random genome ``random`` prints (a line each).
+MAX_GENOME_LENGTH = 100_000
+#: Pairs drawn and run at a time: memory stays bounded whatever ``--pairs`` asks.
+CHUNK_PAIRS = 2_000
 
 
 @app.command()
@@ -46,17 +54,28 @@ def simulate(
     check_noise(noise)
     lo_hi = parse_distance(distance)
     check_positive("--pairs", pairs)
+    if pairs > MAX_SIMULATED_PAIRS:
+        raise UserError(f"--pairs: at most {MAX_SIMULATED_PAIRS} pairs (a row of results each), got {pairs}")
+    if with_trace and pairs > MAX_TRACED_PAIRS:
+        raise UserError(f"--pairs: at most {MAX_TRACED_PAIRS} pairs with --trace (every executed command of "
+                        f"each is listed), got {pairs}")
     genome = load_program(program)
     if plot is not None and plot.suffix.lower() != ".png":
         raise UserError(f"--plot: expected a file name ending in .png, got {str(plot)!r}")
-    trials = make_trials(seed, pairs, lo_hi, noise, sim)
-    traced = trace(genome, trials, sim)
-    fitness = float(evaluate(genome, trials, sim).fitness[0])
+    traced = []
+    for first in range(0, pairs, CHUNK_PAIRS):
+        trials = make_trials(seed, min(CHUNK_PAIRS, pairs - first), lo_hi, noise, sim, first=first)
+        traced += (trace if with_trace else outcomes)(genome, trials, sim, first)
+    total = 0.0
+    for t in traced:  # the kernel's own order of summation: the same mean for any chunking
+        total += t.measures["fitness"]
+    fitness = total / len(traced)
     if plot is not None:
         from ..analysis.trajectories import plot_trials
 
+        shown = trace(genome, make_trials(seed, min(9, pairs), lo_hi, noise, sim), sim)  # the panels drawn
         try:
-            plot_trials(traced, str(plot), title=f"{program}: w={noise:g}, d={distance}, seed {seed}", params=sim)
+            plot_trials(shown, str(plot), title=f"{program}: w={noise:g}, d={distance}, seed {seed}", params=sim)
         except OSError as exc:
             raise UserError(f"--plot: cannot write {str(plot)!r} ({exc.strerror or exc})") from None
     text = format_program(genome)
@@ -139,7 +158,7 @@ def random_program(
     length: int = typer.Option(30, "--length", "-l", help="Number of commands."),
 ) -> None:
     """Print a random genome (uniform commands, operands and handler pointers) as text."""
-    check_positive("--length", length)
+    check_positive("--length", length, MAX_GENOME_LENGTH)
     typer.echo(format_program(random_genome(np.random.default_rng(seed), length)), nl=False)
 
 

@@ -12,6 +12,8 @@ from ..sim import TEST_STREAM, Condition
 from .common import (
     DISTANCE_OPTION,
     JSON_OPTION,
+    MAX_TEST_PAIRS,
+    MAX_TRAINING_PAIRS,
     MODEL_OPTION,
     NOISE_OPTION,
     UserError,
@@ -44,8 +46,8 @@ def baselines(
     sim = model_params(model)
     check_noise(noise)
     condition = Condition(noise, parse_distance(distance))
-    check_positive("--pairs", pairs)
-    check_positive("--test-pairs", test_pairs)
+    check_positive("--pairs", pairs, MAX_TRAINING_PAIRS)
+    check_positive("--test-pairs", test_pairs, MAX_TEST_PAIRS)
     train = condition.trials(seed, pairs, sim)
     test = condition.trials(test_seed, test_pairs, sim, stream=TEST_STREAM)
     tuned = tune_all(train, test, sim, distance=condition.distance)

@@ -15,6 +15,13 @@ from ..config import added_later
 TRAINING_NOISE_MODES = ("fixed", "resample")
 
 
+#: Upper bounds that keep a run's memory bounded (about 1 GiB of measures a generation; trial
+#: sets within the evaluator's noise-table limit at the default step budget).
+MAX_POPULATION_TRIALS = 10_000_000
+MAX_PAIRS = 100_000
+MAX_GENOME_LENGTH = 10_000
+
+
 @dataclass(frozen=True)
 class GAParams:
     """Every setting of one evolutionary run; each is overridable by config file or ``--set``."""
@@ -61,8 +68,8 @@ class GAParams:
     def __post_init__(self) -> None:
         if self.population < 2:
             raise ValueError(f"population must be at least 2, got {self.population}")
-        if self.genome_length < 1:
-            raise ValueError(f"genome_length must be at least 1, got {self.genome_length}")
+        if not 1 <= self.genome_length <= MAX_GENOME_LENGTH:
+            raise ValueError(f"genome_length must be in 1..{MAX_GENOME_LENGTH}, got {self.genome_length}")
         if not 0 <= self.elite_fraction < 1:
             raise ValueError(f"elite_fraction must be in [0, 1), got {self.elite_fraction}")
         if not 0 <= self.reading_niche_fraction < 1 - self.elite_fraction:
@@ -87,6 +94,13 @@ class GAParams:
             raise ValueError(f"final_selection_pairs must be non-negative, got {self.final_selection_pairs}")
         if self.training_pairs < 1 or self.test_pairs < 1:
             raise ValueError("training_pairs and test_pairs must be at least 1")
+        # Bounded memory: each generation keeps population × training pairs of measures (13 numbers).
+        if self.population * self.training_pairs > MAX_POPULATION_TRIALS:
+            raise ValueError(f"population × training_pairs must be at most {MAX_POPULATION_TRIALS} "
+                             f"(the measures of a generation), got {self.population} × {self.training_pairs}")
+        for name in ("training_pairs", "test_pairs", "final_selection_pairs"):
+            if getattr(self, name) > MAX_PAIRS:
+                raise ValueError(f"{name} must be at most {MAX_PAIRS}, got {getattr(self, name)}")
         if self.training_noise not in TRAINING_NOISE_MODES:
             raise ValueError(f"training_noise must be 'fixed' or 'resample', got {self.training_noise!r}")
         if min(self.mutation_weights) < 0 or sum(self.mutation_weights) <= 0:

@@ -36,9 +36,11 @@ import numpy as np
 from ..config import ConfigError, build, to_dict
 from ..evolve import CALIBRATED, GA_SETTINGS, PAPER_LITERAL, GAParams
 from ..sim import DEFAULT_PARAMS, MODELS, STORED_BASE, Condition, SimParams
-from .runs import RunSpec
+from .runs import RunSpec, check_sizes
 
 _TEST_DOMAIN = 7
+#: The most runs one experiment may define: every run is registered in the store up front.
+MAX_RUNS = 100_000
 _EXPERIMENT_FIELDS = ("name", "description", "noise", "distances", "seeds", "seed", "test_pairs", "ga_settings",
                       "model")
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
@@ -197,6 +199,9 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
     if len(set(noise)) != len(noise) or len(set(ranges)) != len(ranges):
         raise _fail(where, "noise levels and distance ranges must not repeat")
     seeds = _positive_int(section.get("seeds", 10), f"{where}.seeds")
+    if seeds * len(noise) * len(ranges) > MAX_RUNS:
+        raise _fail(where, f"at most {MAX_RUNS} runs (noise levels × distance ranges × seeds), got "
+                           f"{len(noise)} × {len(ranges)} × {seeds}")
     seed = section.get("seed", 1993)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise _fail(f"{where}.seed", f"expected a non-negative integer, got {seed!r}")
@@ -219,6 +224,10 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
     elif model not in MODELS:
         raise ConfigError(f"--model: expected one of {', '.join(MODELS)}, got {model!r}")
     sim = build(SimParams, sim_values, f"{source} [sim]", MODELS[model])
+    try:
+        check_sizes(ga, sim)
+    except ValueError as exc:
+        raise _fail(source, str(exc)) from None
     return Experiment(
         name=name, noise_levels=tuple(float(w) for w in noise), distance_ranges=ranges,
         seeds_per_cell=seeds, seed=seed, ga=ga, sim=sim, description=description, source=source,

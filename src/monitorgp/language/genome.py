@@ -161,6 +161,10 @@ class GenomeBatch:
     def __len__(self) -> int:
         return len(self.commands)
 
+    def slice(self, start: int, stop: int) -> GenomeBatch:
+        """Genomes start … stop − 1 (views, not copies)."""
+        return GenomeBatch(self.commands[start:stop], self.pointers[start:stop], self.lengths[start:stop])
+
     def genome(self, i: int) -> Genome:
         return Genome(self.commands[i, : self.lengths[i]], self.pointers[i])
 

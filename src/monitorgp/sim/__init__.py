@@ -6,6 +6,8 @@ from .evaluator import (
     Evaluation,
     TrialTrace,
     evaluate,
+    mean_fitness,
+    outcomes,
     thread_count,
     trace,
 )
@@ -51,6 +53,8 @@ __all__ = [
     "fixed_trials",
     "generate_pairs",
     "make_trials",
+    "mean_fitness",
+    "outcomes",
     "model",
     "noise_table",
     "place_pairs",

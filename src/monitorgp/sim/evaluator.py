@@ -23,6 +23,17 @@ from .world import Trials
 MEASURE_NAMES = kernel.MEASURE_NAMES
 END_REASONS = {kernel.END_OF_PROGRAM: "end", kernel.END_STOP: "stop", kernel.END_BUDGET: "budget"}
 
+#: The largest table of per-trial measures (genomes × trials × measures) or of trace events
+#: (trials × step budget × fields) one call builds, 8 bytes a number: beyond it a call is refused
+#: before it allocates. :func:`mean_fitness` needs no such table and takes any number of genomes.
+MAX_TABLE_BYTES = 1 << 30
+
+
+def _check_table(what: str, numbers: int, advice: str) -> None:
+    if numbers * 8 > MAX_TABLE_BYTES:
+        raise ValueError(f"{what} would take {numbers * 8 / 2**30:.1f} GiB, over the limit of "
+                         f"{MAX_TABLE_BYTES / 2**30:g} GiB; {advice}")
+
 
 @dataclass(frozen=True)
 class Evaluation:
@@ -89,11 +100,31 @@ def evaluate(
 ) -> Evaluation:
     """Run every genome on every trial. Parallel over genomes; results independent of threads."""
     batch = as_batch(genomes)
+    _check_table(f"the measures of {len(batch)} genomes on {len(trials)} trials", len(batch) * len(trials)
+                 * len(MEASURE_NAMES), "evaluate fewer at a time, or ask only for mean_fitness")
     inputs = _kernel_inputs(batch, trials, params)
     measures = np.empty((len(batch), len(trials), len(MEASURE_NAMES)))  # the kernel fills all
     with thread_count(threads):
         fitness = kernel.evaluate_batch(*inputs, measures)
     return Evaluation(fitness=fitness, measures=measures)
+
+
+def mean_fitness(
+    genomes: GenomeBatch | Genome | Sequence[Genome],
+    trials: Trials,
+    params: SimParams = DEFAULT_PARAMS,
+    threads: int | None = None,
+    block_bytes: int = 64 << 20,
+) -> np.ndarray:
+    """Each genome's mean fitness, as :func:`evaluate` gives it, in blocks of genomes whose
+    measures take at most ``block_bytes``: memory stays bounded for any number of genomes."""
+    batch = as_batch(genomes)
+    per_genome = len(trials) * len(MEASURE_NAMES) * 8
+    size = max(1, block_bytes // per_genome)
+    if size >= len(batch):
+        return evaluate(batch, trials, params, threads).fitness
+    parts = [evaluate(batch.slice(i, i + size), trials, params, threads).fitness for i in range(0, len(batch), size)]
+    return np.concatenate(parts)
 
 
 @dataclass(frozen=True)
@@ -115,36 +146,46 @@ class TrialTrace:
         return [e for e in self.events if e["op"] == "MONITOR" and e["eva"] == 3]
 
 
+def outcomes(genome: Genome, trials: Trials, params: SimParams = DEFAULT_PARAMS, first: int = 0,
+             threads: int | None = None) -> list[TrialTrace]:
+    """Each trial of one program as :func:`trace` gives it, without the events (no trace table);
+    trials are numbered from ``first``."""
+    measures = evaluate(genome, trials, params, threads).measures[0]
+    return [_trial(trials, t, first + t, measures[t], []) for t in range(len(trials))]
+
+
+def _trial(trials: Trials, t: int, number: int, measures: np.ndarray, events: list) -> TrialTrace:
+    pairs = trials.pairs
+    return TrialTrace(
+        trial=number,
+        start=(float(pairs.start_x[t]), float(pairs.start_y[t])),
+        goal=(float(pairs.goal_x[t]), float(pairs.goal_y[t])),
+        start_heading=int(pairs.heading[t]),
+        goal_direction=int(pairs.goal_direction[t]),
+        start_distance=float(pairs.start_distance[t]),
+        measures=_measure_dict(measures),
+        events=events,
+    )
+
+
 def trace(
-    genome: Genome, trials: Trials, params: SimParams = DEFAULT_PARAMS
+    genome: Genome, trials: Trials, params: SimParams = DEFAULT_PARAMS, first: int = 0
 ) -> list[TrialTrace]:
-    """Run one program on every trial, recording each executed command (same semantics)."""
+    """Run one program on every trial, recording each executed command (same semantics); trials
+    are numbered from ``first``."""
     batch = GenomeBatch.from_genomes([genome])
-    inputs = _kernel_inputs(batch, trials, params)
     count = len(trials)
+    _check_table(f"the trace of {count} trials", count * params.step_budget * len(kernel.TRACE_NAMES),
+                 "trace fewer trials at a time")
+    inputs = _kernel_inputs(batch, trials, params)
     measures = np.zeros((1, count, len(MEASURE_NAMES)))
     traces = np.zeros((count, params.step_budget, len(kernel.TRACE_NAMES)))
     event_counts = np.zeros(count, dtype=np.int64)
     kernel.trace_genome(*inputs, measures, traces, event_counts)
     canon = params.language.canonical_commands(genome.commands)
     texts = [format_command(*c, params.language) for c in canon]
-    pairs = trials.pairs
-    out = []
-    for t in range(count):
-        events = [_event(row, canon, texts) for row in traces[t, : event_counts[t]]]
-        out.append(
-            TrialTrace(
-                trial=t,
-                start=(float(pairs.start_x[t]), float(pairs.start_y[t])),
-                goal=(float(pairs.goal_x[t]), float(pairs.goal_y[t])),
-                start_heading=int(pairs.heading[t]),
-                goal_direction=int(pairs.goal_direction[t]),
-                start_distance=float(pairs.start_distance[t]),
-                measures=_measure_dict(measures[0, t]),
-                events=events,
-            )
-        )
-    return out
+    return [_trial(trials, t, first + t, measures[0, t], [_event(row, canon, texts) for row in traces[t, : event_counts[t]]])
+            for t in range(count)]
 
 
 def _measure_dict(row: np.ndarray) -> dict[str, float]:
@@ -187,6 +228,8 @@ __all__ = [
     "TrialTrace",
     "as_batch",
     "evaluate",
+    "mean_fitness",
+    "outcomes",
     "thread_count",
     "trace",
 ]

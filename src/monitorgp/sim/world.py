@@ -74,20 +74,29 @@ def _check_distance_range(distance: tuple[float, float]) -> tuple[float, float]:
     return lo, hi
 
 
+#: The largest table of reading errors one set of trials may hold (trials × step budget, 8 bytes
+#: each): a request beyond it is refused before anything is drawn. Callers that need more trials
+#: take them in pieces (``first``), which give the same pairs and readings.
+MAX_NOISE_TABLE_BYTES = 1 << 30
+
+
 def generate_pairs(
     seed: int,
     count: int,
     distance: tuple[float, float],
     params: SimParams = DEFAULT_PARAMS,
     stream: int = TRAIN_STREAM,
+    first: int = 0,
 ) -> Pairs:
-    """``count`` pairs: distance uniform in [lo, hi], a uniform face and initial heading."""
+    """Pairs ``first`` … ``first + count − 1``: distance uniform in [lo, hi], a uniform face and initial heading."""
     if count < 1:
         raise ValueError(f"number of pairs must be positive, got {count}")
+    if first < 0:
+        raise ValueError(f"the first pair's index must be non-negative, got {first}")
     lo, hi = _check_distance_range(distance)
     rows = np.empty((count, 4))
     for i in range(count):
-        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _PAIRS_DOMAIN, stream, i]))
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _PAIRS_DOMAIN, stream, first + i]))
         rows[i, :3] = (rng.uniform(lo, hi), rng.integers(0, 4), rng.integers(0, 8))
         # Drawn after the others, and only when used, so the distance, face and heading of pair i
         # are the same whatever the goal placement.
@@ -96,11 +105,21 @@ def generate_pairs(
                        offsets=rows[:, 3])
 
 
-def noise_table(seed: int, count: int, budget: int, noise_stream: int = TRAIN_STREAM) -> np.ndarray:
-    """(count, budget) standard normals; row i is trial i's stream of reading errors."""
+def check_table_size(count: int, budget: int) -> None:
+    """Refuse, before drawing anything, a noise table over MAX_NOISE_TABLE_BYTES."""
+    if count * budget * 8 > MAX_NOISE_TABLE_BYTES:
+        most = MAX_NOISE_TABLE_BYTES // (8 * budget)
+        raise ValueError(f"{count} trials at a step budget of {budget} need a {count * budget * 8 / 2**30:.1f} GiB "
+                         f"noise table; at most {most} trials at a time (the limit is "
+                         f"{MAX_NOISE_TABLE_BYTES / 2**30:g} GiB)")
+
+
+def noise_table(seed: int, count: int, budget: int, noise_stream: int = TRAIN_STREAM, first: int = 0) -> np.ndarray:
+    """(count, budget) standard normals; row i is trial ``first + i``'s stream of reading errors."""
+    check_table_size(count, budget)
     table = np.empty((count, budget))
     for i in range(count):
-        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _NOISE_DOMAIN, noise_stream, i]))
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _NOISE_DOMAIN, noise_stream, first + i]))
         table[i] = rng.standard_normal(budget)
     return table
 
@@ -113,12 +132,14 @@ def make_trials(
     params: SimParams = DEFAULT_PARAMS,
     stream: int = TRAIN_STREAM,
     noise_stream: int | None = None,
+    first: int = 0,
 ) -> Trials:
-    """Pairs of ``stream`` with noise w; the noise stream defaults to the pair stream."""
+    """Pairs ``first`` … of ``stream`` with noise w; the noise stream defaults to the pair stream."""
     if not (np.isfinite(noise) and noise >= 0):
         raise ValueError(f"noise w must be a non-negative number, got {noise}")
-    pairs = generate_pairs(seed, count, distance, params, stream)
-    normals = noise_table(seed, count, params.step_budget, stream if noise_stream is None else noise_stream)
+    check_table_size(count, params.step_budget)
+    pairs = generate_pairs(seed, count, distance, params, stream, first)
+    normals = noise_table(seed, count, params.step_budget, stream if noise_stream is None else noise_stream, first)
     return Trials(pairs=pairs, noise=float(noise), normals=normals)
 
 
@@ -181,8 +202,9 @@ class Condition:
         params: SimParams = DEFAULT_PARAMS,
         stream: int = TRAIN_STREAM,
         noise_stream: int | None = None,
+        first: int = 0,
     ) -> Trials:
-        return make_trials(seed, count, self.distance, self.noise, params, stream, noise_stream)
+        return make_trials(seed, count, self.distance, self.noise, params, stream, noise_stream, first)
 
     def label(self) -> str:
         lo, hi = self.distance

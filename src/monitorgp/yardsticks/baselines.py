@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..language import GenomeBatch, format_program, parse_program
-from ..sim import DEFAULT_PARAMS, SimParams, Trials, evaluate
+from ..sim import DEFAULT_PARAMS, SimParams, Trials, evaluate, mean_fitness
 
 FAMILIES = ("periodic", "PR", "DPR", "PR²", "blind", "blind-then-PR", "beside-then-PR", "check-then-PR", "pass-beside",
             "check")
@@ -247,7 +247,7 @@ def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_P
     if not grid:
         return None
     genomes = [parse_program(c.text, source=f"{family} baseline", language=params.language) for c in grid]
-    fitness = evaluate(GenomeBatch.from_genomes(genomes), train, params, threads).fitness
+    fitness = mean_fitness(GenomeBatch.from_genomes(genomes), train, params, threads)
     best = int(np.argmax(fitness))  # argmax: ties go to the first in grid order
     test_fitness = float(evaluate(genomes[best], test, params, threads).fitness[0])
     return TunedBaseline(family, grid[best].parameters, format_program(genomes[best], params.language),
