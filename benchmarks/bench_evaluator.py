@@ -1,12 +1,19 @@
-"""Executed commands per second of the evaluator: compiled (one thread) vs. JIT disabled.
+"""Executed commands per second of the evaluator on one thread, on two workloads.
 
-Workload: 800 random genomes of length 30 × 15 training trials (w = 0.2, distance 2–10), five
-different random populations. Both figures come from the same run on the same machine: the
-interpreted figure is measured in a child process started with NUMBA_DISABLE_JIT=1.
+* ``random``: 800 random genomes of length 30 × 15 training trials (w = 0.2, distance 2–10),
+  five different random populations — the first generations of a run;
+* ``pr-loop``: 800 copies of the PR(0.4) loop program (`pr`: read, stop within 1, LOOP EVA 3 ×
+  LOOP 4 × MOVE, up to 10 readings) × 15 trials (w = 1, distance 2–10) — the long loops that
+  evolved programs spend their time in.
+
+The compiled figures are compared with the same code run with JIT disabled (measured in a child
+process started with NUMBA_DISABLE_JIT=1, on the random workload, whose command counts must agree),
+and with the targets of issue 14: half of what a plain C interpreter of the same semantics ran on
+this machine (78 M/s random, 184 M/s PR loop), i.e. 40 M/s and 92 M/s.
 
     python benchmarks/bench_evaluator.py [--repeats N]
 
-Prints one JSON object; ``ratio`` = compiled / interpreted commands per second.
+Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -23,22 +30,26 @@ import time
 import numpy as np
 
 POPULATION, LENGTH, TRIALS, POPULATIONS = 800, 30, 15, 5
+C_COMMANDS_PER_SECOND = {"random": 78e6, "pr-loop": 184e6}  # issue 14, this machine, one thread
 
 
-def workload():
-    from monitorgp.language import random_batch
+def workload(name: str):
+    from monitorgp import strategies
+    from monitorgp.language import GenomeBatch, random_batch
     from monitorgp.sim import make_trials
 
-    trials = make_trials(2024, TRIALS, (2.0, 10.0), 0.2)
-    batches = [random_batch(np.random.default_rng(seed), POPULATION, LENGTH) for seed in range(POPULATIONS)]
-    return batches, trials
+    if name == "random":
+        trials = make_trials(2024, TRIALS, (2.0, 10.0), 0.2)
+        return [random_batch(np.random.default_rng(seed), POPULATION, LENGTH) for seed in range(POPULATIONS)], trials
+    trials = make_trials(2024, TRIALS, (2.0, 10.0), 1.0)
+    return [GenomeBatch.from_genomes([strategies.load("pr")] * POPULATION)], trials
 
 
-def measure(repeats: int) -> dict:
-    """Median seconds per population evaluation and commands per second, in this process."""
+def measure(name: str, repeats: int) -> dict:
+    """Median seconds per round (every batch once) and commands per second, in this process."""
     from monitorgp.sim import evaluate
 
-    batches, trials = workload()
+    batches, trials = workload(name)
     commands = [evaluate(b, trials, threads=1).executed_commands for b in batches]  # also warms up
     seconds = []
     for _ in range(repeats):
@@ -51,6 +62,7 @@ def measure(repeats: int) -> dict:
         "commands_per_round": int(sum(commands)),
         "seconds_per_round": per_round,
         "commands_per_second": sum(commands) / per_round,
+        "ms_per_population": 1000 * per_round / len(batches),
     }
 
 
@@ -60,31 +72,30 @@ def main() -> None:
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
-        print(json.dumps(measure(args.repeats)))
+        print(json.dumps(measure("random", args.repeats)))
         return
     import numba
 
-    compiled = measure(args.repeats)
+    figures = {name: measure(name, args.repeats) for name in ("random", "pr-loop")}
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    child = subprocess.run(
-        [sys.executable, __file__, "--child", "--repeats", "3"],
-        env=env, check=True, capture_output=True, text=True,
-    )
+    child = subprocess.run([sys.executable, __file__, "--child", "--repeats", "3"], env=env, check=True,
+                           capture_output=True, text=True)
     interpreted = json.loads(child.stdout)
-    assert interpreted["commands_per_round"] == compiled["commands_per_round"], "kernels disagree"
-    print(json.dumps({
-        "benchmark": "evaluator",
-        "workload": f"{POPULATIONS} x {POPULATION} random genomes of length {LENGTH} x {TRIALS} trials",
-        "threads": 1,
-        "compiled_commands_per_second": round(compiled["commands_per_second"]),
-        "interpreted_commands_per_second": round(interpreted["commands_per_second"]),
-        "ratio": round(compiled["commands_per_second"] / interpreted["commands_per_second"], 1),
-        "compiled_ms_per_population": round(1000 * compiled["seconds_per_round"] / POPULATIONS, 3),
-        "executed_commands_per_population": compiled["commands_per_round"] // POPULATIONS,
-        "numba": numba.__version__,
-        "python": platform.python_version(),
-        "machine": platform.machine(),
-    }, indent=2))
+    assert interpreted["commands_per_round"] == figures["random"]["commands_per_round"], "kernels disagree"
+    out = {"benchmark": "evaluator", "threads": 1, "workloads": {}}
+    for name, f in figures.items():
+        out["workloads"][name] = {
+            "commands_per_second": round(f["commands_per_second"]),
+            "ms_per_population": round(f["ms_per_population"], 3),
+            "executed_commands_per_population": f["commands_per_round"] // (POPULATIONS if name == "random" else 1),
+            "ratio_to_c": round(f["commands_per_second"] / C_COMMANDS_PER_SECOND[name], 2),
+            "target_met": f["commands_per_second"] >= 0.5 * C_COMMANDS_PER_SECOND[name],
+        }
+    out["interpreted_commands_per_second"] = round(interpreted["commands_per_second"])
+    out["compiled_over_interpreted"] = round(figures["random"]["commands_per_second"]
+                                             / interpreted["commands_per_second"], 1)
+    out.update({"numba": numba.__version__, "python": platform.python_version(), "machine": platform.machine()})
+    print(json.dumps(out, indent=2))
 
 
 if __name__ == "__main__":
