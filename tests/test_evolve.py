@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from monitorgp.evolve import (
+    CALIBRATED,
     PAPER_LITERAL,
     GAParams,
     GAState,
@@ -23,7 +24,15 @@ from monitorgp.evolve.operators import (
     random_commands,
     tournament,
 )
-from monitorgp.language import DEFAULT_LANGUAGE, OPCODE_COUNT, GenomeBatch, Op, format_program
+from monitorgp.language import (
+    DEFAULT_LANGUAGE,
+    OPCODE_COUNT,
+    Genome,
+    GenomeBatch,
+    Op,
+    format_program,
+    random_batch,
+)
 from monitorgp.sim import TEST_STREAM, Condition, evaluate
 
 CONDITION = Condition(0.2, (2.0, 10.0))
@@ -410,3 +419,63 @@ def test_sizes_that_would_not_fit_in_memory_are_refused():
                 dict(genome_length=MAX_GENOME_LENGTH + 1), dict(final_selection_pairs=MAX_PAIRS + 1)):
         with pytest.raises(ValueError, match="at most|in 1"):
             GAParams(**bad)
+
+
+# ----------------------------------------------------------------------------- the behaviour cache
+
+
+def test_a_change_in_dead_code_keeps_the_behaviour_key_and_a_live_one_does_not():
+    from monitorgp.language import behaviour_keys, parse_program
+
+    text = ("MAIN:\n  SETCOURSEGOAL\n  MONITOR EVA 3\n  LOOP EVA 3 TIMES\n  LOOP 4 TIMES\n  MOVE\n"
+            "EVA 3 HANDLER:\n  TURNLEFT\n  MOVE\n")  # no ENABLE EVA 3: the handler is dead code
+    base = parse_program(text)
+
+    def variant(index, command):
+        commands = base.commands.copy()
+        commands[index] = command
+        return Genome(commands, base.pointers)
+
+    dead = variant(5, [int(Op.MOVE), 0, 0])  # TURNLEFT -> MOVE inside the dead handler
+    unused = variant(4, [int(Op.MOVE), 7, 93])  # operands MOVE does not read
+    beyond = variant(3, [int(Op.LOOP_TIMES), 13, 0])  # LOOP 4 TIMES as a = 3 + 10: the same count
+    live = variant(4, [int(Op.TURNLEFT), 0, 0])  # the MOVE of the main program
+    enabled = variant(0, [int(Op.ENABLE), 3, 0])  # now the handler can run: its code counts
+    keys = behaviour_keys(GenomeBatch.from_genomes([base, dead, unused, beyond, live, enabled]))
+    assert keys[0] == keys[1] == keys[2] == keys[3]
+    assert len({keys[0], keys[4], keys[5]}) == 3
+    trials = CONDITION.trials(3, 15)
+    measures = evaluate(GenomeBatch.from_genomes([base, dead, unused, beyond]), trials).measures
+    assert all(np.array_equal(measures[0], m) for m in measures[1:])
+
+
+def test_genomes_with_equal_behaviour_keys_have_equal_measures():
+    from monitorgp.language import behaviour_keys
+
+    rng = np.random.default_rng(17)
+    batch = random_batch(rng, 600, 30)
+    commands, pointers = batch.commands.copy(), batch.pointers.copy()
+    mutate(rng, commands, pointers, 0.05, GAParams().mutation_weights, DEFAULT_LANGUAGE,
+           GAParams().command_distribution)
+    both = GenomeBatch.uniform(np.concatenate([batch.commands, commands]), np.concatenate([batch.pointers, pointers]))
+    keys = behaviour_keys(both)
+    measures = evaluate(both, CONDITION.trials(4, 15)).measures
+    groups: dict[bytes, int] = {}
+    same = 0
+    for i, key in enumerate(keys):
+        if key in groups:
+            same += 1
+            assert np.array_equal(measures[i], measures[groups[key]])
+        else:
+            groups[key] = i
+    assert same > 100  # many mutations land in dead code: the test has cases to check
+
+
+def test_cached_fitness_is_the_fitness_a_fresh_evaluation_gives():
+    params = replace(CALIBRATED, population=150, max_generations=25, final_selection_pairs=0)
+    result = evolve(CONDITION, 21, params)
+    state = result.state
+    fresh, reading_driven = Problem(CONDITION, 21, params).fitness(state.commands, state.pointers, state.generation)
+    assert np.array_equal(state.fitness, fresh) and np.array_equal(state.reading_driven, reading_driven)
+    saved = [row.evaluations for row in result.logbook[1:]]
+    assert sum(saved) < (params.population - params.elite_count) * 25  # something was saved

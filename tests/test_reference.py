@@ -3,7 +3,8 @@
 ``tests/data/reference_results.json`` was written by the code of the commit before that work:
 five evolutionary runs (best program, training and test fitness, generations, evaluations) and
 the per-trial measures of random genomes and of every baseline family's programs, as SHA-256 of
-their float64 bytes. Any change that alters a single number fails here.
+their float64 bytes. Any change that alters a single result fails here; the number of genome
+evaluations may only fall (a genome that runs the same commands as a known one is not evaluated).
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ def test_a_stored_run_is_reproduced_exactly(run):
     assert result.best_fitness == run["train_fitness"]
     assert sum(t["fitness"] for t in tests) / len(tests) == run["test_fitness"]
     assert result.generations == run["generations"]
-    assert int(result.logbook[-1].total_evaluations) == run["evaluations"]
+    # The cache on what a program can run (issue 14) saves evaluations, never adds any.
+    assert int(result.logbook[-1].total_evaluations) <= run["evaluations"]
 
 
 def _digest(measures: np.ndarray) -> str:

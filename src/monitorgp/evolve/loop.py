@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..language import Genome, GenomeBatch
+from ..language import Genome, GenomeBatch, behaviour_keys
 from ..sim import DEFAULT_PARAMS, TRAIN_STREAM, Condition, SimParams, Trials, evaluate
 from .operators import crossover, initial_population, mutate, tournament
 from .params import CALIBRATED, GAParams
@@ -140,8 +140,9 @@ def survivors(params: GAParams, state: GAState) -> np.ndarray:
     return np.concatenate([elites, niche])
 
 
-def _keys(commands: np.ndarray, pointers: np.ndarray) -> list[bytes]:
-    return [c.tobytes() + q.tobytes() for c, q in zip(commands, pointers, strict=True)]
+def behaviour_keys_of(commands: np.ndarray, pointers: np.ndarray, language) -> list[bytes]:
+    """Keys equal exactly for genomes that run the same commands (language.behaviour_keys)."""
+    return behaviour_keys(GenomeBatch.uniform(commands, pointers), language)
 
 
 def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
@@ -164,21 +165,31 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
     all_pointers = np.concatenate([state.pointers[elites], pointers])
     if p.training_noise == "fixed":
         # Same training noise every generation: a genome's fitness never changes, so elites and
-        # unvaried copies keep their parent's value, and so does a varied genome that is
-        # identical to one of the last generation.
+        # unvaried copies keep their parent's value, and so does a varied genome that runs the
+        # same commands as one of the last generation (a change in dead code) or as another new
+        # one: only one genome per new behaviour is evaluated.
         source = np.concatenate([elites, parents])
         todo = np.concatenate([np.zeros(len(elites), dtype=bool), changed])
-        if todo.any():
-            known = {key: i for i, key in enumerate(_keys(state.commands, state.pointers))}
-            for i in np.flatnonzero(todo):
-                index = known.get(all_commands[i].tobytes() + all_pointers[i].tobytes())
-                if index is not None:
-                    source[i] = index
-                    todo[i] = False
         fitness, reading_driven = state.fitness[source], state.reading_driven[source]
+        evaluated = 0
         if todo.any():
-            fitness[todo], reading_driven[todo] = problem.fitness(all_commands[todo], all_pointers[todo], g)
-        evaluated = int(todo.sum())
+            language = problem.sim.language
+            known = {key: i for i, key in enumerate(behaviour_keys_of(state.commands, state.pointers, language))}
+            varied = np.flatnonzero(todo)
+            fresh: dict[bytes, list[int]] = {}
+            for i, key in zip(varied, behaviour_keys_of(all_commands[varied], all_pointers[varied], language),
+                              strict=True):
+                index = known.get(key)
+                if index is not None:
+                    fitness[i], reading_driven[i] = state.fitness[index], state.reading_driven[index]
+                else:
+                    fresh.setdefault(key, []).append(int(i))
+            if fresh:
+                first = np.array([group[0] for group in fresh.values()])
+                scores, shares = problem.fitness(all_commands[first], all_pointers[first], g)
+                for group, score, share in zip(fresh.values(), scores, shares, strict=True):
+                    fitness[group], reading_driven[group] = score, share
+                evaluated = len(first)
     else:
         fitness, reading_driven = problem.fitness(all_commands, all_pointers, g)
         evaluated = len(fitness)

@@ -208,6 +208,78 @@ def _decode_kernel(commands, pointers, lengths, moduli, threshold_unit, out_ops,
 
 
 _LOOP_TIMES = int(Op.LOOP_TIMES)
+_ENABLE = int(Op.ENABLE)
+
+
+@njit(cache=True)
+def _behaviour_rows(commands, pointers, lengths, moduli, out):
+    """Fill ``out`` (N, 4 + 3·width): per genome the lengths of main and of the EVA 0, 1, 3
+    handlers that can run, then their canonical commands in that order, then −1.
+
+    A handler can run only if an ENABLE of its EVA lies in code that can run (the main program,
+    or a handler that can run): the others are dead code whatever they hold. Operands a command
+    does not use are canonical 0, and every field is reduced to its range.
+    """
+    width = commands.shape[1]
+    ops = np.empty(width, dtype=np.int64)
+    a_ = np.empty(width, dtype=np.int64)
+    b_ = np.empty(width, dtype=np.int64)
+    start = np.empty(EVA_COUNT, dtype=np.int64)
+    end = np.empty(EVA_COUNT, dtype=np.int64)
+    for i in range(commands.shape[0]):
+        for j in range(width):
+            op = _wrap(commands[i, j, 0], OPCODE_COUNT) if j < lengths[i] else 0
+            ops[j] = op
+            a_[j] = _wrap(commands[i, j, 1], moduli[op, 0])
+            b_[j] = _wrap(commands[i, j, 2], moduli[op, 1])
+        main_end = _layout(pointers[i], lengths[i], start, end)
+        live = 0  # bit e: the handler of EVA e can run
+        changed = True
+        while changed:
+            changed = False
+            for s in range(4):  # main, then the handlers of EVA 0, 1, 3
+                if s == 0:
+                    lo, hi = 0, main_end
+                else:
+                    e = _HANDLER_EVA_ARRAY[s - 1]
+                    if (live >> e) & 1 == 0:
+                        continue
+                    lo, hi = start[e], end[e]
+                for j in range(lo, hi):
+                    if ops[j] == _ENABLE and a_[j] != 2 and (live >> a_[j]) & 1 == 0:
+                        live |= 1 << a_[j]
+                        changed = True
+        row = out[i]
+        row[:] = -1
+        k = 4
+        for s in range(4):
+            if s == 0:
+                lo, hi = 0, main_end
+            else:
+                e = _HANDLER_EVA_ARRAY[s - 1]
+                lo, hi = (start[e], end[e]) if (live >> e) & 1 else (0, 0)
+            row[s] = hi - lo
+            for j in range(lo, hi):
+                row[k] = ops[j]
+                row[k + 1] = a_[j]
+                row[k + 2] = b_[j]
+                k += 3
+
+
+def behaviour_keys(batch: GenomeBatch, language: Language = DEFAULT_LANGUAGE) -> list[bytes]:
+    """A key per genome that is equal for two genomes only if they run the same commands.
+
+    Equal keys mean equal canonical code in the main program and in every handler that can run,
+    so the genomes behave identically on every trial (every measure the same); what differs lies
+    in dead code — handlers no reachable ENABLE switches on, operands a command ignores, values
+    beyond an operand's range — which a mutation can change without changing the program.
+    """
+    n, width = batch.commands.shape[:2]
+    rows = np.empty((n, 4 + 3 * width), dtype=np.int64)
+    _behaviour_rows(np.ascontiguousarray(batch.commands, dtype=np.int64),
+                    np.ascontiguousarray(batch.pointers, dtype=np.int64),
+                    np.ascontiguousarray(batch.lengths, dtype=np.int64), language.modulus_table(), rows)
+    return [row.tobytes() for row in rows]
 
 
 def decode(batch: GenomeBatch, language: Language = DEFAULT_LANGUAGE) -> DecodedBatch:
