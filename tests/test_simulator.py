@@ -498,3 +498,47 @@ def test_mean_fitness_in_blocks_is_the_evaluators_fitness():
     whole = evaluate(genomes, trials).fitness
     assert np.array_equal(mean_fitness(genomes, trials, block_bytes=17 * 13 * 8 * 7), whole)
     assert np.array_equal(mean_fitness(genomes, trials), whole)
+
+
+# ----------------------------------------------------------------------------- the straight-run fast path
+
+
+def _trace_measures(genome, trials, params=DEFAULT_PARAMS):
+    from monitorgp.sim import MEASURE_NAMES, trace
+    from monitorgp.sim.evaluator import END_REASONS
+
+    codes = {name: code for code, name in END_REASONS.items()}
+    return np.array([[codes[t.measures[n]] if n == "end_reason" else t.measures[n] for n in MEASURE_NAMES]
+                     for t in trace(genome, trials, params)])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_fast_path_agrees_with_the_command_by_command_path_on_random_genomes(seed):
+    """evaluate() runs straight runs of MOVEs in one go; trace() runs every command one by one."""
+    rng = np.random.default_rng(seed)
+    genomes = random_batch(rng, 150, 30)
+    params = SimParams(step_budget=[1000, 60, 250, 1000][seed])  # budgets that bind, too
+    trials = make_trials(seed, 6, [(1, 4), (2, 10), (15, 18), (2, 10)][seed], [0.0, 0.2, 1.0, 5.0][seed], params)
+    fast = evaluate(genomes, trials, params).measures
+    for i in range(len(genomes)):
+        assert np.array_equal(fast[i], _trace_measures(genomes.genome(i), trials, params)), i
+
+
+@pytest.mark.parametrize("text", [
+    # a long straight run into the obstacle, with the contact interrupt stopping it
+    "MAIN:\n  SETCOURSEGOAL\n  ENABLE EVA 1\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  MOVE\nEVA 1 HANDLER:\n  IF EVA 1 <= 1.0 THEN STOP\n",
+    # the reached flag's handler, and a budget that ends a run of MOVEs in its middle
+    "MAIN:\n  SETCOURSEGOAL\n  ENABLE EVA 0\n  LOOP 10 TIMES\n  LOOP 7 TIMES\n  MOVE\nEVA 0 HANDLER:\n  TURNLEFT\n  MOVE\n",
+    # runs of MOVEs inside a handler, with interrupts pending meanwhile
+    "MAIN:\n  ENABLE EVA 3\n  ENABLE EVA 1\n  SETCOURSEGOAL\n  LOOP 3 TIMES\n  MONITOR EVA 3\nEVA 1 HANDLER:\n  TURNRIGHT\n"
+    "EVA 3 HANDLER:\n  LOOP EVA 3 TIMES\n  LOOP 9 TIMES\n  MOVE\n",
+    # proportional reduction with its loop bookkeeping
+    "MAIN:\n  SETCOURSEGOAL\n  LOOP 10 TIMES\n  MONITOR EVA 3\n  IF EVA 3 <= 0.5 THEN STOP\n  LOOP EVA 3 TIMES\n  LOOP 4 TIMES\n  MOVE\n",
+])
+@pytest.mark.parametrize("budget", [1000, 37])
+def test_the_fast_path_agrees_on_interrupts_contact_and_the_budget(text, budget):
+    params = SimParams(step_budget=budget)
+    genome = parse_program(text)
+    for model in (params, SimParams(step_budget=budget, obstacle_size=1.0, goal_spread=0.0)):
+        trials = make_trials(5, 12, (1, 12), 1.0, model)
+        assert np.array_equal(evaluate(genome, trials, model).measures[0], _trace_measures(genome, trials, model))

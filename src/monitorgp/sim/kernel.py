@@ -298,25 +298,38 @@ def run_trial(
             here = pc
             pc += 1
             if op == MOVE:
-                x, y, moved = move_point(x, y, heading, step_length, half)
-                energy += kp[K_COST_MOVE]
-                moves += 1
-                travelled += moved
-                if (pr_active0 if ctx == 0 else pr_active1) > 0:
-                    pr_travelled += moved
-                    pr_units += unit_pending
-                    unit_pending = 0.0
-                now_contact = touching(x, y, half)
-                if now_contact and not contact:
-                    hits += 1
-                if now_contact != contact:
-                    contact = now_contact
-                    eva[1] = 1.0 if contact else 0.0
-                    pending |= 2 & enabled
-                reached = 1.0 if contact and near_goal(x, y, goal_x, goal_y, kp[K_GOAL_RADIUS]) else 0.0
-                if reached != eva[0]:
-                    eva[0] = reached
-                    pending |= 1 & enabled
+                # A MOVE that ends its segment right after the header of the innermost loop is a
+                # straight run of MOVEs: its further repetitions run here, each exactly as the
+                # interpreter would run it (the loop's count, the step budget and the same arithmetic),
+                # for as long as no interrupt waits to be served. Tracing takes the plain path.
+                sp = sp0 if ctx == 0 else sp1
+                straight_run = (not tracing and pc == seg_end and sp > 0 and stack_pos[ctx, sp - 1] == here - 1)
+                while True:
+                    x, y, moved = move_point(x, y, heading, step_length, half)
+                    energy += kp[K_COST_MOVE]
+                    moves += 1
+                    travelled += moved
+                    if (pr_active0 if ctx == 0 else pr_active1) > 0:
+                        pr_travelled += moved
+                        pr_units += unit_pending
+                        unit_pending = 0.0
+                    now_contact = touching(x, y, half)
+                    if now_contact and not contact:
+                        hits += 1
+                    if now_contact != contact:
+                        contact = now_contact
+                        eva[1] = 1.0 if contact else 0.0
+                        pending |= 2 & enabled
+                    reached = 1.0 if contact and near_goal(x, y, goal_x, goal_y, kp[K_GOAL_RADIUS]) else 0.0
+                    if reached != eva[0]:
+                        eva[0] = reached
+                        pending |= 1 & enabled
+                    if not straight_run or stack_left[ctx, sp - 1] <= 1 or steps >= budget:
+                        break
+                    if ctx == 0 and (pending & enabled) != 0:
+                        break  # the interpreter serves it after this MOVE
+                    stack_left[ctx, sp - 1] -= 1  # the loop's end: one repetition fewer, and again
+                    steps += 1
             elif op == TURNLEFT:
                 heading = (heading + 1) % 8
                 energy += kp[K_COST_TURN]
