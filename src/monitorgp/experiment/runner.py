@@ -120,6 +120,9 @@ def run_experiment(
             progress.note_best(cell, state.best_fitness)
         queue.append(slot)
     progress.done_at_start = progress.done
+    # Longest first: runs on long paths take the longest (long programs, many MOVEs), and a long run
+    # started last would leave the other workers idle at the end. Results do not depend on order.
+    queue = deque(sorted(queue, key=lambda s: (-s.spec.condition.distance[1], s.cell, s.replicate)))
     in_flight: dict[Any, tuple[RunSlot, float]] = {}
 
     def launch(slot: RunSlot) -> None:
