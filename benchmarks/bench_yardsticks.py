@@ -1,8 +1,8 @@
 """Wall time of the yardsticks of the whole paper grid (15 cells), as `monitorgp yardsticks` runs them.
 
-Each cell: the ten baseline families tuned on the training pairs of its 10 runs (150 pairs),
-the Bayes policy on the 30 test pairs and on 200 simulated pairs (its bound), the relaxation upper
-bound, the clairvoyant bound. Cells run in parallel on the local executor.
+Each cell: the ten baseline families tuned on 150 training pairs, the Bayes policy on the 30 test
+pairs and on 200 simulated pairs (its bound), the relaxation upper bound, the clairvoyant bound.
+Cells run in parallel on the local executor, the longest paths first; nothing is cached here.
 
     python benchmarks/bench_yardsticks.py [--workers 2]
 """
@@ -14,7 +14,7 @@ import json
 import time
 
 from monitorgp.experiment import load_preset, make_executor
-from monitorgp.yardsticks.study import yardstick_task
+from monitorgp.yardsticks.study import yardstick_definition, yardstick_task
 
 
 def main() -> None:
@@ -25,10 +25,8 @@ def main() -> None:
     executor = make_executor(args.workers)
     started = time.perf_counter()
     futures = {}
-    for cell in paper.cells():
-        seeds = [paper.run_seed(cell, r) for r in range(paper.seeds_per_cell)]
-        futures[executor.submit(yardstick_task, cell.condition, seeds, paper.ga.training_pairs,
-                                paper.test_seed(cell), paper.ga.test_pairs, paper.sim)] = cell
+    for cell in sorted(paper.cells(), key=lambda c: -c.condition.distance[1]):
+        futures[executor.submit(yardstick_task, yardstick_definition(paper, cell))] = cell
     cells = []
     while futures:
         for future in executor.wait_first(list(futures)):

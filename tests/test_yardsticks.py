@@ -262,3 +262,34 @@ def test_yardsticks_command_stores_and_the_report_shows_them(tmp_path):
     page = (tmp_path / "out" / "report.html").read_text()
     assert "<h2>Yardsticks</h2>" in page and "evolved share" in page
     assert (tmp_path / "out" / "yardsticks.png").stat().st_size > 5000
+
+
+def test_yardsticks_are_computed_once_per_condition_and_model_and_shared(tmp_path):
+    from monitorgp.experiment import SerialExecutor, Store, parse_experiment
+    from monitorgp.experiment.design import Cell
+    from monitorgp.yardsticks import study
+
+    class Counting(SerialExecutor):
+        submitted = 0
+
+        def submit(self, fn, *args):
+            Counting.submitted += 1
+            return super().submit(fn, *args)
+
+    text = "[experiment]\nname = '{name}'\nnoise = [1.0]\ndistances = ['1-4']\nseeds = {seeds}\ntest_pairs = 20\n" \
+           "[ga]\npopulation = {population}\n"
+    first = parse_experiment(text.format(name="a", seeds=2, population=40), "a.toml", "a")
+    second = parse_experiment(text.format(name="b", seeds=3, population=60), "b.toml", "b")
+    cell = Cell(0, Condition(1.0, (1.0, 4.0)))
+    assert study.yardstick_definition(first, cell) == study.yardstick_definition(second, cell)
+    other_model = parse_experiment(text.format(name="c", seeds=2, population=40) + "[sim]\nmonitor_cost = 5.0\n",
+                                   "c.toml", "c")
+    assert study.yardstick_definition(other_model, cell) != study.yardstick_definition(first, cell)
+    with Store.open(tmp_path / "r.db") as store:
+        ids = [store.register_experiment(e.definition(), "", []) for e in (first, second)]
+        done = study.compute(store, ids[0], first, Counting())
+        assert Counting.submitted == 1
+        again = study.compute(store, ids[1], second, Counting())
+        assert Counting.submitted == 1  # taken from the cache
+        assert again[0].as_dict() == done[0].as_dict()
+        assert store.yardsticks(ids[1])[0] == done[0].as_dict()

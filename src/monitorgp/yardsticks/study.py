@@ -1,46 +1,90 @@
 """Yardsticks of every cell of an experiment, computed on any executor and kept in the store.
 
-A cell's baselines are tuned on the training pairs of all its runs together (seeds × 15 pairs:
-a yardstick of what the cell's data allow, not of one run) and every yardstick is scored on the
-cell's test pairs — the pairs its evolved programs are retested on.
+A cell's yardsticks depend on its condition and model only, not on the experiment's runs: the
+baselines are tuned on 150 training pairs drawn for the cell from the experiment's seed, and
+every yardstick is scored on the cell's test pairs — the pairs its evolved programs are retested
+on. So they are computed once per (condition, model, pairs) and kept in the store's cache
+(``optima``), shared by every experiment with the same seed, test pairs and model (``paper`` and
+``quick`` share their cells); each experiment also records its own copy for its report.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
+import numpy as np
+
+from ..config import to_dict
 from ..experiment import Experiment, Store
-from ..sim import TEST_STREAM, Condition, SimParams
-from . import SIMULATION_STREAM, CellYardsticks, cell_yardsticks, concat
+from ..experiment.design import Cell
+from ..sim import TEST_STREAM
+from . import SIMULATION_STREAM, CellYardsticks, cell_yardsticks
+from .optimum import BASELINES_VERSION, definition_params
+
+#: Training pairs the baselines are tuned on, and simulated pairs the Bayes policy's bound uses.
+TRAINING_PAIRS = 150
+SIMULATED_PAIRS = 200
+_TRAIN_DOMAIN = 13
 
 
-def yardstick_task(condition: Condition, run_seeds: list[int], training_pairs: int, test_seed: int,
-                   test_pairs: int, sim: SimParams, simulated_pairs: int = 200) -> dict:
+def yardstick_definition(experiment: Experiment, cell: Cell) -> dict[str, Any]:
+    """Everything a cell's yardsticks depend on: its condition, the model and the pairs."""
+    w, (lo, hi) = cell.condition.noise, cell.condition.distance
+    entropy = [experiment.seed, _TRAIN_DOMAIN, *(int(round(v * 1_000_000)) for v in (w, lo, hi))]
+    return {
+        "yardstick": "cell",
+        "condition": cell.condition.as_dict(),
+        "sim": to_dict(experiment.sim),
+        "train_seed": int(np.random.SeedSequence(entropy).generate_state(1)[0]),
+        "train_pairs": TRAINING_PAIRS,
+        "test_seed": experiment.test_seed(cell),
+        "test_pairs": experiment.ga.test_pairs,
+        "simulated_pairs": SIMULATED_PAIRS,
+        "baselines_version": BASELINES_VERSION,
+    }
+
+
+def yardstick_task(definition: dict[str, Any]) -> dict:
     """Pure work unit: the yardsticks of one cell, as plain data."""
-    train = concat([condition.trials(seed, training_pairs, sim) for seed in run_seeds])
-    test = condition.trials(test_seed, test_pairs, sim, stream=TEST_STREAM)
-    simulated = condition.trials(test_seed, simulated_pairs, sim, stream=SIMULATION_STREAM)
+    condition, sim = definition_params(definition)
+    train = condition.trials(definition["train_seed"], definition["train_pairs"], sim)
+    test = condition.trials(definition["test_seed"], definition["test_pairs"], sim, stream=TEST_STREAM)
+    simulated = condition.trials(definition["test_seed"], definition["simulated_pairs"], sim, stream=SIMULATION_STREAM)
     return cell_yardsticks(condition, train, test, sim, simulated, threads=1).as_dict()
 
 
 def compute(store: Store, experiment_id: int, experiment: Experiment, executor,
             on_cell: Callable[[int, CellYardsticks], None] | None = None) -> dict[int, CellYardsticks]:
-    """Yardsticks of every cell not yet stored; returns all of them."""
+    """Yardsticks of every cell not yet stored for this experiment; returns all of them.
+
+    A cell already computed for the same condition, model and pairs (by any experiment) is taken
+    from the cache; the others run in parallel on ``executor``, the longest paths first.
+    """
     done = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
-    futures = {}
+    definitions = {}
     for cell in experiment.cells():
         if cell.index in done:
             continue
-        seeds = [experiment.run_seed(cell, r) for r in range(experiment.seeds_per_cell)]
-        future = executor.submit(yardstick_task, cell.condition, seeds, experiment.ga.training_pairs,
-                                 experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim)
-        futures[future] = cell.index
+        definition = yardstick_definition(experiment, cell)
+        cached = store.optimum(definition)
+        if cached is not None:
+            store.save_yardsticks(experiment_id, cell.index, cached)
+            done[cell.index] = CellYardsticks.from_dict(cached)
+            if on_cell is not None:
+                on_cell(cell.index, done[cell.index])
+        else:
+            definitions[cell.index] = (cell, definition)
+    futures = {executor.submit(yardstick_task, definition): index
+               for index, (cell, definition) in sorted(definitions.items(),
+                                                       key=lambda item: -item[1][0].condition.distance[1])}
     while futures:
         for future in executor.wait_first(list(futures)):
-            cell = futures.pop(future)
+            index = futures.pop(future)
             data = future.result()
-            store.save_yardsticks(experiment_id, cell, data)
-            done[cell] = CellYardsticks.from_dict(data)
+            store.save_optimum(definitions[index][1], data)
+            store.save_yardsticks(experiment_id, index, data)
+            done[index] = CellYardsticks.from_dict(data)
             if on_cell is not None:
-                on_cell(cell, done[cell])
+                on_cell(index, done[index])
     return done
