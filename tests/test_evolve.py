@@ -18,6 +18,7 @@ from monitorgp.evolve import (
     next_generation,
 )
 from monitorgp.evolve.operators import (
+    CommandDistribution,
     crossover,
     initial_population,
     mutate,
@@ -479,3 +480,17 @@ def test_cached_fitness_is_the_fitness_a_fresh_evaluation_gives():
     assert np.array_equal(state.fitness, fresh) and np.array_equal(state.reading_driven, reading_driven)
     saved = [row.evaluations for row in result.logbook[1:]]
     assert sum(saved) < (params.population - params.elite_count) * 25  # something was saved
+
+
+@pytest.mark.parametrize("distribution", [CommandDistribution(), CommandDistribution(nop_share=0.3, eva3_share=0.5)])
+def test_one_random_command_draws_what_a_batch_of_one_draws(distribution):
+    """Mutation draws commands one at a time: same values and same random stream as the batch form."""
+    from monitorgp.evolve.operators import random_command
+
+    one, batch = np.random.default_rng(8), np.random.default_rng(8)
+    moduli = DEFAULT_LANGUAGE.modulus_table()
+    for k in range(3000):
+        assert random_command(one, moduli, distribution) == tuple(
+            int(v) for v in random_commands(batch, (1,), DEFAULT_LANGUAGE, distribution)[0])
+        if k % 5 == 0:
+            assert one.random() == batch.random()

@@ -30,7 +30,9 @@ class CommandDistribution:
 
 
 UNIFORM = CommandDistribution()
-_EVA_OPS = np.array([int(o) for o in (Op.MONITOR, Op.LOOP_EVA, Op.IF_STOP, Op.ENABLE, Op.DISABLE)])
+#: Whether an opcode takes an EVA operand, by opcode.
+_TAKES_EVA = np.isin(np.arange(OPCODE_COUNT), [int(o) for o in (Op.MONITOR, Op.LOOP_EVA, Op.IF_STOP, Op.ENABLE,
+                                                               Op.DISABLE)])
 
 
 def random_commands(
@@ -50,9 +52,25 @@ def random_commands(
     if distribution.eva3_share != 1 / 4:
         # P(3) = eva3_share overall: 3 with probability q, else uniform (which includes 3).
         q = (distribution.eva3_share - 0.25) / 0.75
-        forced = np.isin(op, _EVA_OPS) & (rng.random(shape) < q)
+        forced = _TAKES_EVA[op] & (rng.random(shape) < q)
         out[..., 1] = np.where(forced, 3, out[..., 1])
     return out
+
+
+def random_command(rng: np.random.Generator, moduli: np.ndarray,
+                   distribution: CommandDistribution = UNIFORM) -> tuple[int, int, int]:
+    """One random command: the same draws, in the same order, as ``random_commands(rng, (1,))``
+    (tested), without the cost of arrays — mutation draws one command at a time."""
+    is_nop = rng.random() < distribution.nop_share
+    drawn = 1 + int(rng.integers(0, OPCODE_COUNT - 1))
+    op = int(Op.NOP) if is_nop else drawn
+    a = int(rng.integers(0, moduli[op, 0]))
+    b = int(rng.integers(0, moduli[op, 1]))
+    if distribution.eva3_share != 1 / 4:
+        q = (distribution.eva3_share - 0.25) / 0.75
+        if rng.random() < q and _TAKES_EVA[op]:
+            a = 3
+    return op, a, b
 
 
 def initial_population(
@@ -137,7 +155,7 @@ def mutate(
                 step = 1 if rng.random() < 0.5 else -1
                 commands[i, j, k] = (commands[i, j, k] + step) % moduli[op, k - 1]
         if kind == REPLACE:
-            commands[i, j] = random_commands(rng, (1,), language, distribution)[0]
+            commands[i, j] = random_command(rng, moduli, distribution)
         elif kind == POINTER:
             k = int(rng.integers(0, 3))
             step = 1 if rng.random() < 0.5 else -1
@@ -149,7 +167,7 @@ def mutate(
             commands[i, j, 1] %= moduli[new, 0]
             commands[i, j, 2] %= moduli[new, 1]
         elif kind == INSERT:
-            insert_command(commands[i], pointers[i], j, random_commands(rng, (1,), language, distribution)[0])
+            insert_command(commands[i], pointers[i], j, np.array(random_command(rng, moduli, distribution)))
         elif kind == DELETE:
             delete_command(commands[i], pointers[i], j)
     return hit.any(axis=1)

@@ -11,6 +11,7 @@ forms are adjacent, as are TURNLEFT/TURNRIGHT and ENABLE/DISABLE).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -88,8 +89,8 @@ class Language:
         return 1, 1
 
     def modulus_table(self) -> np.ndarray:
-        """(OPCODE_COUNT, 2) array: the moduli of a and b for each opcode."""
-        return np.array([self.operand_ranges(op) for op in Op], dtype=np.int64)
+        """(OPCODE_COUNT, 2) array: the moduli of a and b for each opcode (read-only, built once)."""
+        return _modulus_table(self)
 
     def canonical_commands(self, commands: np.ndarray) -> np.ndarray:
         """Reduce raw (…, 3) integer commands to canonical form (every field in range)."""
@@ -105,6 +106,14 @@ class Language:
     def threshold(self, b: int) -> float:
         """The threshold value c of an IF command with canonical operand b."""
         return round(b * self.threshold_unit, 10)
+
+
+@functools.lru_cache(maxsize=64)
+def _modulus_table(language: Language) -> np.ndarray:
+    # The GA asks for it for every mutated command: build it once per language.
+    table = np.array([language.operand_ranges(op) for op in Op], dtype=np.int64)
+    table.setflags(write=False)
+    return table
 
 
 DEFAULT_LANGUAGE = Language()
