@@ -4,7 +4,14 @@
   five different random populations — the first generations of a run;
 * ``pr-loop``: 800 copies of the PR(0.4) loop program (`pr`: read, stop within 1, LOOP EVA 3 ×
   LOOP 4 × MOVE, up to 10 readings) × 15 trials (w = 1, distance 2–10) — the long loops that
-  evolved programs spend their time in.
+  evolved programs spend their time in;
+* ``evolved``: the population of a calibrated run (w = 0.2, distance 15–18, seed 3) after 200
+  generations × its 60 training pairs — what the GA really evaluates: most trials end at the
+  step budget in loops that idle, press on the obstacle or walk in the open.
+
+"Executed commands" are the model's count (the ``steps`` measure): passes of a loop that the
+kernel skips because they repeat the previous one exactly (kernel.repeated_passes) count as
+executed, as they would in a command-by-command interpreter such as the C one.
 
 The compiled figures are compared with the same code run with JIT disabled (measured in a child
 process started with NUMBA_DISABLE_JIT=1, on the random workload, whose command counts must agree),
@@ -38,6 +45,15 @@ def workload(name: str):
     from monitorgp.language import GenomeBatch, random_batch
     from monitorgp.sim import make_trials
 
+    if name == "evolved":
+        from monitorgp.evolve import evolve
+        from monitorgp.evolve.loop import Problem
+        from monitorgp.sim import Condition
+
+        condition = Condition(0.2, (15.0, 18.0))
+        state = evolve(condition, 3, threads=1, max_new_generations=200).state
+        return [GenomeBatch.uniform(state.commands, state.pointers)], Problem(condition, 3).fixed_trials()
+
     if name == "random":
         trials = make_trials(2024, TRIALS, (2.0, 10.0), 0.2)
         return [random_batch(np.random.default_rng(seed), POPULATION, LENGTH) for seed in range(POPULATIONS)], trials
@@ -62,6 +78,8 @@ def measure(name: str, repeats: int) -> dict:
         "commands_per_round": int(sum(commands)),
         "seconds_per_round": per_round,
         "commands_per_second": sum(commands) / per_round,
+        # On a shared machine the fastest round is the least disturbed one: printed beside the median.
+        "best_commands_per_second": sum(commands) / min(seconds),
         "ms_per_population": 1000 * per_round / len(batches),
     }
 
@@ -76,7 +94,7 @@ def main() -> None:
         return
     import numba
 
-    figures = {name: measure(name, args.repeats) for name in ("random", "pr-loop")}
+    figures = {name: measure(name, args.repeats) for name in ("random", "pr-loop", "evolved")}
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
     child = subprocess.run([sys.executable, __file__, "--child", "--repeats", "3"], env=env, check=True,
                            capture_output=True, text=True)
@@ -86,11 +104,13 @@ def main() -> None:
     for name, f in figures.items():
         out["workloads"][name] = {
             "commands_per_second": round(f["commands_per_second"]),
+            "best_round_commands_per_second": round(f["best_commands_per_second"]),
             "ms_per_population": round(f["ms_per_population"], 3),
             "executed_commands_per_population": f["commands_per_round"] // (POPULATIONS if name == "random" else 1),
-            "ratio_to_c": round(f["commands_per_second"] / C_COMMANDS_PER_SECOND[name], 2),
-            "target_met": f["commands_per_second"] >= 0.5 * C_COMMANDS_PER_SECOND[name],
         }
+        if name in C_COMMANDS_PER_SECOND:
+            out["workloads"][name]["ratio_to_c"] = round(f["commands_per_second"] / C_COMMANDS_PER_SECOND[name], 2)
+            out["workloads"][name]["target_met"] = f["commands_per_second"] >= 0.5 * C_COMMANDS_PER_SECOND[name]
     out["interpreted_commands_per_second"] = round(interpreted["commands_per_second"])
     out["compiled_over_interpreted"] = round(figures["random"]["commands_per_second"]
                                              / interpreted["commands_per_second"], 1)

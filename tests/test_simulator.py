@@ -542,3 +542,68 @@ def test_the_fast_path_agrees_on_interrupts_contact_and_the_budget(text, budget)
     for model in (params, SimParams(step_budget=budget, obstacle_size=1.0, goal_spread=0.0)):
         trials = make_trials(5, 12, (1, 12), 1.0, model)
         assert np.array_equal(evaluate(genome, trials, model).measures[0], _trace_measures(genome, trials, model))
+
+
+# ----------------------------------------------------------------------------- repeated passes
+
+# Loops whose passes repeat exactly: evaluate() skips the repeated passes (run_trial's
+# repeated_passes), trace() runs every command. Each program is run on both models, with budgets
+# that end it in the middle of a pass, and with costs whose sums are not exact (no skipping).
+REPEATING = [
+    # pure passes (switches and tests only) until the budget ends the trial
+    "MAIN:\n  SETCOURSEGOAL\n  MONITOR EVA 3\n  LOOP 9 TIMES\n  LOOP 9 TIMES\n  NOP\n  ENABLE EVA 1\n"
+    "  IF EVA 3 <= 0.5 THEN STOP\n  DISABLE EVA 0\n",
+    # passes pressing on the obstacle, spending on MOVE and on MONITOR EVA 1
+    "MAIN:\n  SETCOURSEGOAL\n  LOOP 9 TIMES\n  LOOP 9 TIMES\n  MOVE\n  NOP\n  MONITOR EVA 1\n",
+    # quiet passes in the open, nested, ending at the obstacle's contact interrupt
+    "MAIN:\n  SETCOURSEGOAL\n  MONITOR EVA 3\n  ENABLE EVA 1\n  LOOP 9 TIMES\n  LOOP 5 TIMES\n  NOP\n  MOVE\n"
+    "  IF EVA 3 <= 0.5 THEN STOP\n  ENABLE EVA 0\nEVA 1 HANDLER:\n  TURNLEFT\n  MOVE\n",
+    # proportional reduction by passes of several MOVEs and a NOP, then more passes in contact
+    "MAIN:\n  SETCOURSEGOAL\n  MONITOR EVA 3\n  LOOP EVA 3 TIMES\n  LOOP 3 TIMES\n  MOVE\n  NOP\n  MOVE\n",
+    # the heading set in the body (a change in the first pass only), inside a handler
+    "MAIN:\n  TURNLEFT\n  ENABLE EVA 3\n  MONITOR EVA 3\nEVA 3 HANDLER:\n  LOOP 9 TIMES\n  LOOP 9 TIMES\n"
+    "  MOVE\n  SETCOURSEGOAL\n  ENABLE EVA 0\n",
+    # a straight run of MOVEs inside repeated passes, and the reached flag's handler
+    "MAIN:\n  SETCOURSEGOAL\n  ENABLE EVA 0\n  LOOP 9 TIMES\n  LOOP 9 TIMES\n  NOP\n  LOOP 3 TIMES\n  MOVE\n"
+    "EVA 0 HANDLER:\n  DISABLE EVA 0\n",
+]
+
+
+@pytest.mark.parametrize("text", REPEATING)
+@pytest.mark.parametrize("budget", [1000, 333, 37])
+def test_repeated_passes_agree_with_the_command_by_command_path(text, budget):
+    genome = parse_program(text)
+    for model in (SimParams(step_budget=budget), SimParams(step_budget=budget, obstacle_size=1.0, goal_spread=0.0),
+                  SimParams(step_budget=budget, move_cost=0.3, monitor_cost=0.7)):
+        for distance in ((1, 4), (2, 10), (15, 18)):
+            trials = make_trials(7, 8, distance, 0.2, model)
+            assert np.array_equal(evaluate(genome, trials, model).measures[0], _trace_measures(genome, trials, model))
+
+
+def test_repeated_passes_agree_on_an_evolved_population():
+    """Evolved programs end in long loops (idle, pressing or walking); they must score the same
+    whether their repeated passes are skipped or run command by command."""
+    from monitorgp.evolve import GAParams, evolve
+    from monitorgp.language import GenomeBatch
+    from monitorgp.sim import Condition
+
+    condition = Condition(0.2, (15.0, 18.0))
+    result = evolve(condition, 3, GAParams(final_selection_pairs=0), max_new_generations=60)
+    state = result.state
+    batch = GenomeBatch.uniform(state.commands, state.pointers)
+    trials = condition.trials(3, 6)
+    fast = evaluate(batch, trials).measures
+    from monitorgp.sim import MEASURE_NAMES
+
+    assert (fast[:, :, MEASURE_NAMES.index("end_reason")] == 2).any()  # some end at the budget
+    for i in range(0, len(batch), 8):
+        assert np.array_equal(fast[i], _trace_measures(batch.genome(i), trials)), i
+
+
+def test_energy_sums_are_exact_only_for_dyadic_costs():
+    from monitorgp.sim import kernel
+
+    assert kernel.energy_sums_exact(SimParams().kernel_vector(0.2))
+    assert kernel.energy_sums_exact(SimParams(move_cost=0.25, monitor_cost=1e6).kernel_vector(0.2))
+    assert not kernel.energy_sums_exact(SimParams(move_cost=0.1).kernel_vector(0.2))
+    assert not kernel.energy_sums_exact(SimParams(monitor_cost=1e12).kernel_vector(0.2))
