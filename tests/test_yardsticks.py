@@ -293,3 +293,37 @@ def test_yardsticks_are_computed_once_per_condition_and_model_and_shared(tmp_pat
         assert Counting.submitted == 1  # taken from the cache
         assert again[0].as_dict() == done[0].as_dict()
         assert store.yardsticks(ids[1])[0] == done[0].as_dict()
+
+
+def test_yardsticks_beside_the_runs_change_no_run_and_equal_those_computed_after(tmp_path):
+    """reproduce computes the yardsticks on the runs' workers while the grid runs."""
+    import sqlite3
+
+    from monitorgp.experiment import ProcessExecutor, SerialExecutor, Store, parse_experiment, run_experiment
+    from monitorgp.yardsticks import study
+
+    design = parse_experiment("[experiment]\nname = 'side'\nnoise = [1.0]\ndistances = ['1-4', '2-10']\nseeds = 2\n"
+                              "test_pairs = 20\n[ga]\npopulation = 40\nmax_generations = 8\n", "side.toml", "side")
+
+    def runs(db):
+        with sqlite3.connect(db) as conn:
+            return conn.execute("SELECT key, best_genome, best_fitness, test_fitness, generations, evaluations"
+                                " FROM runs ORDER BY key").fetchall()
+
+    executor = ProcessExecutor(2)
+    try:
+        with Store.open(tmp_path / "beside.db") as store:
+            beside = run_experiment(store, design, executor, side_tasks=study.side_tasks(store, design))
+            assert not study.pending(store, beside, design)
+            together = store.yardsticks(beside)
+    finally:
+        executor.close()
+    with Store.open(tmp_path / "after.db") as store:
+        after = run_experiment(store, design, SerialExecutor())
+        assert study.pending(store, after, design)
+        separately = {i: y.as_dict() for i, y in study.compute(store, after, design, SerialExecutor()).items()}
+    assert runs(tmp_path / "beside.db") == runs(tmp_path / "after.db")
+    assert sorted(together) == [0, 1]
+    for cell in together:
+        assert {k: v for k, v in together[cell].items() if k != "seconds"} == \
+               {k: v for k, v in separately[cell].items() if k != "seconds"}

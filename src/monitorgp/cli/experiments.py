@@ -120,8 +120,10 @@ def print_summary(console: Console, experiment, cells) -> None:
 
 
 def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: str | None,
-                           listen: str, checkpoint_every: int, quiet: bool, model: str | None = None):
-    """Shared by ``experiment`` and ``reproduce``: run, then return (store, id, experiment)."""
+                           listen: str, checkpoint_every: int, quiet: bool, model: str | None = None,
+                           with_yardsticks: bool = False):
+    """Shared by ``experiment`` and ``reproduce``: run, then return (store, id, experiment).
+    ``with_yardsticks``: compute the cells' yardsticks on the same workers while the runs run."""
     from ..experiment import ExecutorError, Store, StoreError, make_executor, run_experiment
 
     if workers is not None:
@@ -144,7 +146,12 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
     console = Console(stderr=True, highlight=False)
     try:
         with GridDisplay(console, experiment, executor, enabled=not quiet) as display:
-            experiment_id = run_experiment(store, experiment, executor, checkpoint_every, display.update)
+            side = None
+            if with_yardsticks:
+                from ..yardsticks import study
+
+                side = study.side_tasks(store, experiment)
+            experiment_id = run_experiment(store, experiment, executor, checkpoint_every, display.update, side)
     except StoreError as exc:
         store.close()
         raise UserError(str(exc)) from None
@@ -200,10 +207,11 @@ def reproduce(
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} exists and is not a directory")
     store, experiment_id, design = run_experiment_command("quick" if quick else "paper", db, workers,
-                                                          scheduler, listen, checkpoint_every, False, model)
+                                                          scheduler, listen, checkpoint_every, False, model,
+                                                          with_yardsticks=True)
     with store:
         print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
-        compute_yardsticks(store, design.name, workers, scheduler)
+        compute_yardsticks(store, design.name, workers, scheduler)  # prints them; computes any still missing
         path = write_study_report(store, design.name, out)
     typer.echo(f"report written to {path} (figures and summary.md beside it)")
 

@@ -99,7 +99,8 @@ def compute_yardsticks(store, name, workers, scheduler) -> list[str]:
     except StoreError as exc:
         raise UserError(str(exc)) from None
     try:
-        executor = make_executor(workers, scheduler)
+        # Nothing left to compute (reproduce computes them beside the runs): no workers to start.
+        executor = make_executor(workers, scheduler) if study.pending(store, experiment_id, design) else make_executor(1)
     except ExecutorError as exc:
         raise UserError(str(exc)) from None
     console = Console(stderr=True, highlight=False)

@@ -11,7 +11,7 @@ from .design import (
     resolve,
 )
 from .executors import DaskExecutor, ExecutorError, ProcessExecutor, SerialExecutor, make_executor
-from .runner import Progress, run_chunk, run_experiment
+from .runner import Progress, SideTask, run_chunk, run_experiment
 from .runs import RunSpec, advance, retest, run_stored
 from .store import RunRecord, Store, StoreError
 
@@ -38,5 +38,6 @@ __all__ = [
     "retest",
     "run_chunk",
     "run_experiment",
+    "SideTask",
     "run_stored",
 ]

@@ -63,6 +63,19 @@ class RunSlot:
     finished: bool = False
 
 
+@dataclass(frozen=True)
+class SideTask:
+    """Other work that shares the workers with the runs, such as a cell's yardsticks:
+    ``fn(*args)`` runs on a worker, ``on_done(result)`` here (the only place that writes the
+    store). It is queued after the runs of paths as long as ``distance``, so the longest work
+    starts first and no worker idles while another finishes the grid alone."""
+
+    fn: Callable[..., Any]
+    args: tuple
+    on_done: Callable[[Any], None]
+    distance: float
+
+
 @dataclass
 class Progress:
     """What the runner reports after each chunk: counts, per-cell bests, timing."""
@@ -94,8 +107,12 @@ def run_experiment(
     executor,
     checkpoint_every: int = 10,
     on_progress: Callable[[Progress], None] | None = None,
+    side_tasks: Callable[[int], list[SideTask]] | None = None,
 ) -> int:
-    """Run (or finish) every run of ``experiment``; returns its id in the store."""
+    """Run (or finish) every run of ``experiment``; returns its id in the store.
+
+    ``side_tasks(experiment_id)``, if given, lists other work to run on the same workers.
+    """
     if checkpoint_every < 1:
         raise ValueError("checkpoint_every must be at least 1")
     runs = experiment.runs()
@@ -122,10 +139,16 @@ def run_experiment(
     progress.done_at_start = progress.done
     # Longest first: runs on long paths take the longest (long programs, many MOVEs), and a long run
     # started last would leave the other workers idle at the end. Results do not depend on order.
-    queue = deque(sorted(queue, key=lambda s: (-s.spec.condition.distance[1], s.cell, s.replicate)))
-    in_flight: dict[Any, tuple[RunSlot, float]] = {}
+    sides = side_tasks(experiment_id) if side_tasks is not None else []
+    order = sorted([((-s.spec.condition.distance[1], 0, s.cell, s.replicate), s) for s in queue]
+                   + [((-t.distance, 1, i, 0), t) for i, t in enumerate(sides)], key=lambda item: item[0])
+    queue = deque(item for _, item in order)
+    in_flight: dict[Any, tuple[RunSlot | SideTask, float]] = {}
 
-    def launch(slot: RunSlot) -> None:
+    def launch(slot: RunSlot | SideTask) -> None:
+        if isinstance(slot, SideTask):
+            in_flight[executor.submit(slot.fn, *slot.args)] = (slot, time.perf_counter())
+            return
         state = slot.state.to_bytes() if slot.state is not None else None
         future = executor.submit(run_chunk, slot.spec, state, until_next_checkpoint(slot.state, checkpoint_every))
         in_flight[future] = (slot, time.perf_counter())
@@ -137,14 +160,23 @@ def run_experiment(
 
     run_started: dict[int, float] = {}
     try:
-        while queue and len(in_flight) < executor.workers:
+        def launch_next() -> None:
             slot = queue.popleft()
-            run_started[slot.run_id] = time.perf_counter()
+            if isinstance(slot, RunSlot):
+                run_started[slot.run_id] = time.perf_counter()
             launch(slot)
+
+        while queue and len(in_flight) < executor.workers:
+            launch_next()
         report()
         while in_flight:
             for future in executor.wait_first(list(in_flight)):
                 slot, _ = in_flight.pop(future)
+                if isinstance(slot, SideTask):
+                    slot.on_done(future.result())
+                    if queue:
+                        launch_next()
+                    continue
                 result: ChunkResult = future.result()
                 state = GAState.from_bytes(result.state)
                 slot.state = state
@@ -160,9 +192,7 @@ def run_experiment(
                 progress.done += 1
                 progress.seconds_per_run.append(time.perf_counter() - run_started.pop(slot.run_id))
                 if queue:
-                    nxt = queue.popleft()
-                    run_started[nxt.run_id] = time.perf_counter()
-                    launch(nxt)
+                    launch_next()
             report()
     finally:
         for future in in_flight:

@@ -11,12 +11,13 @@ on. So they are computed once per (condition, model, pairs) and kept in the stor
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 from ..config import to_dict
-from ..experiment import Experiment, Store
+from ..experiment import Experiment, SideTask, Store
 from ..experiment.design import Cell
 from ..sim import TEST_STREAM
 from . import SIMULATION_STREAM, CellYardsticks, cell_yardsticks
@@ -54,13 +55,10 @@ def yardstick_task(definition: dict[str, Any]) -> dict:
     return cell_yardsticks(condition, train, test, sim, simulated, threads=1).as_dict()
 
 
-def compute(store: Store, experiment_id: int, experiment: Experiment, executor,
-            on_cell: Callable[[int, CellYardsticks], None] | None = None) -> dict[int, CellYardsticks]:
-    """Yardsticks of every cell not yet stored for this experiment; returns all of them.
-
-    A cell already computed for the same condition, model and pairs (by any experiment) is taken
-    from the cache; the others run in parallel on ``executor``, the longest paths first.
-    """
+def _missing(store: Store, experiment_id: int, experiment: Experiment,
+             on_cell: Callable[[int, CellYardsticks], None] | None) -> tuple[dict[int, CellYardsticks], dict]:
+    """The cells' stored yardsticks (copying those the cache holds into the experiment) and the
+    definitions of the cells still to compute, by cell index."""
     done = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
     definitions = {}
     for cell in experiment.cells():
@@ -75,16 +73,48 @@ def compute(store: Store, experiment_id: int, experiment: Experiment, executor,
                 on_cell(cell.index, done[cell.index])
         else:
             definitions[cell.index] = (cell, definition)
+    return done, definitions
+
+
+def pending(store: Store, experiment_id: int, experiment: Experiment) -> bool:
+    """Whether some cell's yardsticks are neither stored for the experiment nor in the cache."""
+    return bool(_missing(store, experiment_id, experiment, None)[1])
+
+
+def _save(store: Store, experiment_id: int, index: int, definition: dict[str, Any], data: dict) -> CellYardsticks:
+    store.save_optimum(definition, data)
+    store.save_yardsticks(experiment_id, index, data)
+    return CellYardsticks.from_dict(data)
+
+
+def compute(store: Store, experiment_id: int, experiment: Experiment, executor,
+            on_cell: Callable[[int, CellYardsticks], None] | None = None) -> dict[int, CellYardsticks]:
+    """Yardsticks of every cell not yet stored for this experiment; returns all of them.
+
+    A cell already computed for the same condition, model and pairs (by any experiment) is taken
+    from the cache; the others run in parallel on ``executor``, the longest paths first.
+    """
+    done, definitions = _missing(store, experiment_id, experiment, on_cell)
     futures = {executor.submit(yardstick_task, definition): index
                for index, (cell, definition) in sorted(definitions.items(),
                                                        key=lambda item: -item[1][0].condition.distance[1])}
     while futures:
         for future in executor.wait_first(list(futures)):
             index = futures.pop(future)
-            data = future.result()
-            store.save_optimum(definitions[index][1], data)
-            store.save_yardsticks(experiment_id, index, data)
-            done[index] = CellYardsticks.from_dict(data)
+            done[index] = _save(store, experiment_id, index, definitions[index][1], future.result())
             if on_cell is not None:
                 on_cell(index, done[index])
     return done
+
+
+def side_tasks(store: Store, experiment: Experiment) -> Callable[[int], list[SideTask]]:
+    """For run_experiment: the yardsticks still missing, as work beside the runs (``reproduce``
+    computes them while the grid runs, so no worker idles at its end)."""
+
+    def tasks(experiment_id: int) -> list[SideTask]:
+        _, definitions = _missing(store, experiment_id, experiment, None)
+        return [SideTask(yardstick_task, (definition,), partial(_save, store, experiment_id, index, definition),
+                         cell.condition.distance[1])
+                for index, (cell, definition) in sorted(definitions.items())]
+
+    return tasks
