@@ -298,7 +298,7 @@ def test_insertion_and_deletion_shift_the_genome_and_its_pointers():
     genome = np.array([[Op.MOVE, 0, 0], [Op.TURNLEFT, 0, 0], [Op.MONITOR, 3, 0], [Op.NOP, 0, 0], [Op.MOVE, 0, 0]])
     pointers = np.array([1, 3, 5])
     c, p = genome.copy(), pointers.copy()
-    insert_command(c, p, 1, np.array([Op.SETCOURSEGOAL, 0, 0]))
+    insert_command(c, p, 1, int(Op.SETCOURSEGOAL), 0, 0)
     assert [int(x) for x in c[:, 0]] == [Op.MOVE, Op.SETCOURSEGOAL, Op.TURNLEFT, Op.MONITOR, Op.NOP]
     assert list(p) == [1, 4, 5]  # a handler starting at 1 gains the new command; later ones follow; the end stays
     c, p = genome.copy(), pointers.copy()

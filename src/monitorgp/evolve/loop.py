@@ -48,6 +48,14 @@ class Problem:
     sim: SimParams = DEFAULT_PARAMS
     threads: int | None = None
     _fixed: Trials | None = field(default=None, repr=False)
+    # (generation, behaviour keys of its population): carried from one generation to the next,
+    # so only the varied genomes' keys are computed; rebuilt from the state after a resume.
+    _keys: tuple[int, list[bytes]] | None = field(default=None, repr=False)
+
+    def population_keys(self, state: GAState) -> list[bytes]:
+        if self._keys is None or self._keys[0] != state.generation:
+            self._keys = (state.generation, behaviour_keys_of(state.commands, state.pointers, self.sim.language))
+        return self._keys[1]
 
     def training_trials(self, generation: int) -> Trials:
         if self.params.training_noise == "resample":
@@ -172,13 +180,15 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         todo = np.concatenate([np.zeros(len(elites), dtype=bool), changed])
         fitness, reading_driven = state.fitness[source], state.reading_driven[source]
         evaluated = 0
+        old_keys = problem.population_keys(state)
+        keys = [old_keys[i] for i in source]
         if todo.any():
-            language = problem.sim.language
-            known = {key: i for i, key in enumerate(behaviour_keys_of(state.commands, state.pointers, language))}
+            known = {key: i for i, key in enumerate(old_keys)}
             varied = np.flatnonzero(todo)
             fresh: dict[bytes, list[int]] = {}
-            for i, key in zip(varied, behaviour_keys_of(all_commands[varied], all_pointers[varied], language),
+            for i, key in zip(varied, behaviour_keys_of(all_commands[varied], all_pointers[varied], problem.sim.language),
                               strict=True):
+                keys[i] = key
                 index = known.get(key)
                 if index is not None:
                     fitness[i], reading_driven[i] = state.fitness[index], state.reading_driven[index]
@@ -190,6 +200,7 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
                 for group, score, share in zip(fresh.values(), scores, shares, strict=True):
                     fitness[group], reading_driven[group] = score, share
                 evaluated = len(first)
+        problem._keys = (g, keys)
     else:
         fitness, reading_driven = problem.fitness(all_commands, all_pointers, g)
         evaluated = len(fitness)

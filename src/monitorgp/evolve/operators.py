@@ -1,7 +1,10 @@
 """Variation and selection: random commands, tournament selection, crossover and mutation.
 
 All operators draw from the ``numpy.random.Generator`` they are given, in a fixed order, and
-keep every field canonical (in range), so genomes stay legal and lengths never change.
+keep every field canonical (in range), so genomes stay legal and lengths never change. The loops
+that draw one value at a time (mutation, crossover) are compiled: numba's Generator methods
+draw exactly what NumPy's do from the same Generator (tested through whole runs, which are
+reproduced bit for bit), and with ``NUMBA_DISABLE_JIT=1`` the same code runs as plain Python.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..language import DEFAULT_LANGUAGE, OPCODE_COUNT, Language, Op
 
@@ -30,6 +34,7 @@ class CommandDistribution:
 
 
 UNIFORM = CommandDistribution()
+_NOP = int(Op.NOP)
 #: Whether an opcode takes an EVA operand, by opcode.
 _TAKES_EVA = np.isin(np.arange(OPCODE_COUNT), [int(o) for o in (Op.MONITOR, Op.LOOP_EVA, Op.IF_STOP, Op.ENABLE,
                                                                Op.DISABLE)])
@@ -57,20 +62,31 @@ def random_commands(
     return out
 
 
+def _forced_eva3(distribution: CommandDistribution) -> float:
+    """The probability q with which an EVA operand is forced to 3 (so that P(3) = eva3_share
+    overall: 3 with probability q, else uniform, which includes 3); −1: plain uniform, no draw."""
+    return -1.0 if distribution.eva3_share == 1 / 4 else (distribution.eva3_share - 0.25) / 0.75
+
+
+@njit(cache=True)
+def _draw_command(rng, moduli, nop_share, forced_eva3, takes_eva):
+    is_nop = rng.random() < nop_share
+    drawn = 1 + rng.integers(0, OPCODE_COUNT - 1)
+    op = _NOP if is_nop else drawn
+    a = rng.integers(0, moduli[op, 0])
+    b = rng.integers(0, moduli[op, 1])
+    if forced_eva3 >= 0.0:
+        if rng.random() < forced_eva3 and takes_eva[op]:
+            a = 3
+    return op, a, b
+
+
 def random_command(rng: np.random.Generator, moduli: np.ndarray,
                    distribution: CommandDistribution = UNIFORM) -> tuple[int, int, int]:
     """One random command: the same draws, in the same order, as ``random_commands(rng, (1,))``
     (tested), without the cost of arrays — mutation draws one command at a time."""
-    is_nop = rng.random() < distribution.nop_share
-    drawn = 1 + int(rng.integers(0, OPCODE_COUNT - 1))
-    op = int(Op.NOP) if is_nop else drawn
-    a = int(rng.integers(0, moduli[op, 0]))
-    b = int(rng.integers(0, moduli[op, 1]))
-    if distribution.eva3_share != 1 / 4:
-        q = (distribution.eva3_share - 0.25) / 0.75
-        if rng.random() < q and _TAKES_EVA[op]:
-            a = 3
-    return op, a, b
+    op, a, b = _draw_command(rng, moduli, distribution.nop_share, _forced_eva3(distribution), _TAKES_EVA)
+    return int(op), int(a), int(b)
 
 
 def initial_population(
@@ -103,17 +119,25 @@ def crossover(rng: np.random.Generator, commands: np.ndarray, rate: float) -> np
     changed = np.zeros(n, dtype=bool)
     if n < 2:
         return changed
-    for i in np.flatnonzero(rng.random(n) < rate):
-        j = int(rng.integers(0, n - 1))
-        j += j >= i
-        size = int(rng.integers(1, length + 1))
-        a = int(rng.integers(0, length - size + 1))
-        b = int(rng.integers(0, length - size + 1))
+    _crossover_pairs(rng, commands, np.flatnonzero(rng.random(n) < rate), changed)
+    return changed
+
+
+@njit(cache=True)
+def _crossover_pairs(rng, commands, takers, changed):
+    n, length, _ = commands.shape
+    for i in takers:
+        j = rng.integers(0, n - 1)
+        if j >= i:
+            j += 1
+        size = rng.integers(1, length + 1)
+        a = rng.integers(0, length - size + 1)
+        b = rng.integers(0, length - size + 1)
         segment = commands[i, a : a + size].copy()
         commands[i, a : a + size] = commands[j, b : b + size]
         commands[j, b : b + size] = segment
-        changed[i] = changed[j] = True
-    return changed
+        changed[i] = True
+        changed[j] = True
 
 
 def mutate(
@@ -143,21 +167,35 @@ def mutate(
     p = np.zeros(len(MUTATION_KINDS))
     p[: len(weights)] = weights
     kinds = rng.choice(len(MUTATION_KINDS), size=len(where), p=p / p.sum())
-    moduli = language.modulus_table()
-    for (i, j), kind in zip(where, kinds, strict=True):
-        op = int(commands[i, j, 0])
+    _mutate_at(rng, commands, pointers, where, kinds, language.modulus_table(), distribution.nop_share,
+               _forced_eva3(distribution), _TAKES_EVA)
+    return hit.any(axis=1)
+
+
+@njit(cache=True)
+def _mutate_at(rng, commands, pointers, where, kinds, moduli, nop_share, forced_eva3, takes_eva):
+    """The mutations of mutate(), one by one, in order: position (i, j) by kind."""
+    length = commands.shape[1]
+    for m in range(where.shape[0]):
+        i = where[m, 0]
+        j = where[m, 1]
+        kind = kinds[m]
+        op = commands[i, j, 0]
         if kind == OPERAND:
-            used = [k for k in (1, 2) if moduli[op, k - 1] > 1]
-            if not used:
+            used_first = moduli[op, 0] > 1
+            used = int(used_first) + int(moduli[op, 1] > 1)
+            if used == 0:
                 kind = REPLACE
             else:
-                k = used[int(rng.integers(0, len(used)))]
+                pick = rng.integers(0, used)
+                k = 1 if used_first and pick == 0 else 2
                 step = 1 if rng.random() < 0.5 else -1
                 commands[i, j, k] = (commands[i, j, k] + step) % moduli[op, k - 1]
         if kind == REPLACE:
-            commands[i, j] = random_command(rng, moduli, distribution)
+            commands[i, j, 0], commands[i, j, 1], commands[i, j, 2] = _draw_command(
+                rng, moduli, nop_share, forced_eva3, takes_eva)
         elif kind == POINTER:
-            k = int(rng.integers(0, 3))
+            k = rng.integers(0, 3)
             step = 1 if rng.random() < 0.5 else -1
             pointers[i, k] = (pointers[i, k] + step) % (length + 1)
         elif kind == OPCODE:
@@ -167,24 +205,41 @@ def mutate(
             commands[i, j, 1] %= moduli[new, 0]
             commands[i, j, 2] %= moduli[new, 1]
         elif kind == INSERT:
-            insert_command(commands[i], pointers[i], j, np.array(random_command(rng, moduli, distribution)))
+            op, a, b = _draw_command(rng, moduli, nop_share, forced_eva3, takes_eva)
+            insert_command(commands[i], pointers[i], j, op, a, b)
         elif kind == DELETE:
             delete_command(commands[i], pointers[i], j)
-    return hit.any(axis=1)
 
 
-def insert_command(commands: np.ndarray, pointers: np.ndarray, j: int, command: np.ndarray) -> None:
-    """Put ``command`` at position j of one genome, in place: later commands shift right (the
-    last falls off) and handler pointers after j follow them (capped at the length)."""
-    length = len(commands)
-    commands[j + 1 :] = commands[j:-1].copy()
-    commands[j] = command
-    pointers[:] = np.where(pointers > j, np.minimum(pointers + 1, length), pointers)
+@njit(cache=True)
+def insert_command(commands, pointers, j, op, a, b):
+    """Put the command (op, a, b) at position j of one genome, in place: later commands shift
+    right (the last falls off) and handler pointers after j follow them (capped at the length)."""
+    length = commands.shape[0]
+    for k in range(length - 1, j, -1):
+        commands[k, 0] = commands[k - 1, 0]
+        commands[k, 1] = commands[k - 1, 1]
+        commands[k, 2] = commands[k - 1, 2]
+    commands[j, 0] = op
+    commands[j, 1] = a
+    commands[j, 2] = b
+    for k in range(pointers.shape[0]):
+        if pointers[k] > j:
+            pointers[k] = min(pointers[k] + 1, length)
 
 
-def delete_command(commands: np.ndarray, pointers: np.ndarray, j: int) -> None:
+@njit(cache=True)
+def delete_command(commands, pointers, j):
     """Remove position j of one genome, in place: later commands shift left, a NOP fills the end,
     handler pointers after j follow."""
-    commands[j:-1] = commands[j + 1 :].copy()
-    commands[-1] = (int(Op.NOP), 0, 0)
-    pointers[:] = np.where(pointers > j, pointers - 1, pointers)
+    length = commands.shape[0]
+    for k in range(j, length - 1):
+        commands[k, 0] = commands[k + 1, 0]
+        commands[k, 1] = commands[k + 1, 1]
+        commands[k, 2] = commands[k + 1, 2]
+    commands[length - 1, 0] = _NOP
+    commands[length - 1, 1] = 0
+    commands[length - 1, 2] = 0
+    for k in range(pointers.shape[0]):
+        if pointers[k] > j:
+            pointers[k] -= 1
