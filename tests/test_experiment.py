@@ -277,6 +277,31 @@ def test_killing_the_process_tree_and_starting_again_gives_the_same_results(tmp_
     assert snapshot(killed) == snapshot(straight)
 
 
+def test_workers_end_when_the_coordinator_is_killed_alone(tmp_path):
+    """A pool's workers would otherwise wait for work forever once their coordinator is gone."""
+    text = TINY.replace("population = 40", "population = 120").replace("max_generations = 14", "max_generations = 60")
+    path = write_tiny(tmp_path, text)
+    db = tmp_path / "r.db"
+    process = subprocess.Popen(command("experiment", str(path), "--db", str(db), "--workers", "2", "--quiet"),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 300
+    while finished_runs(db) < 1 and process.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    assert process.poll() is None, "the experiment finished before it could be killed"
+    process.kill()  # the coordinator only: its workers are not signalled
+    process.wait()
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        try:
+            os.killpg(process.pid, 0)  # is any process of the session left?
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        os.killpg(process.pid, signal.SIGKILL)
+        raise AssertionError("workers outlived their coordinator by 30 s")
+
+
 def test_experiment_status_and_export(tmp_path):
     path = write_tiny(tmp_path)
     db = tmp_path / "r.db"

@@ -66,7 +66,9 @@ class GAState:
             "arrays": arrays,
         }
         head = json.dumps(header, sort_keys=True).encode()
-        return len(head).to_bytes(4, "little") + head + zlib.compress(bytes(payload), 6)
+        # Level 3: a run writes a checkpoint every few generations, and level 6 took 4x the time
+        # for a 20% smaller blob. Any level reads back the same.
+        return len(head).to_bytes(4, "little") + head + zlib.compress(bytes(payload), 3)
 
     @classmethod
     def from_bytes(cls, data: bytes) -> GAState:

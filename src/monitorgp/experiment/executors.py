@@ -11,6 +11,8 @@ import concurrent.futures as cf
 import logging
 import multiprocessing
 import os
+import threading
+import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -44,14 +46,31 @@ class SerialExecutor:
         pass
 
 
+def _exit_with(parent: int, period: float = 1.0) -> None:
+    """Worker initializer: end this worker when the process that started it is gone.
+
+    A pool's workers wait for tasks on a pipe they also hold open themselves, so a coordinator
+    killed outright (SIGKILL, or a signal sent to it alone) would leave them waiting forever.
+    """
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(period)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="monitorgp-parent-watch", daemon=True).start()
+
+
 class ProcessExecutor:
-    """A pool of ``workers`` local processes (spawned, so no threads are inherited)."""
+    """A pool of ``workers`` local processes (spawned, so no threads are inherited); each ends
+    when the coordinating process is gone."""
 
     name = "process pool"
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
-        self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                           initializer=_exit_with, initargs=(os.getpid(),))
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
         return self.pool.submit(fn, *args)

@@ -59,6 +59,7 @@ class RunSlot:
     run_id: int
     spec: RunSpec
     state: GAState | None = None
+    encoded: bytes | None = None  # state.to_bytes(), as the last chunk returned it
     best_so_far: float | None = None
     finished: bool = False
 
@@ -149,7 +150,7 @@ def run_experiment(
         if isinstance(slot, SideTask):
             in_flight[executor.submit(slot.fn, *slot.args)] = (slot, time.perf_counter())
             return
-        state = slot.state.to_bytes() if slot.state is not None else None
+        state = slot.encoded if slot.encoded is not None else slot.state.to_bytes() if slot.state is not None else None
         future = executor.submit(run_chunk, slot.spec, state, until_next_checkpoint(slot.state, checkpoint_every))
         in_flight[future] = (slot, time.perf_counter())
 
@@ -179,10 +180,10 @@ def run_experiment(
                     continue
                 result: ChunkResult = future.result()
                 state = GAState.from_bytes(result.state)
-                slot.state = state
+                slot.state, slot.encoded = state, result.state
                 progress.note_best(slot.cell, state.best_fitness)
                 if result.stop_reason is None:
-                    store.save_progress(slot.run_id, result.rows, state)
+                    store.save_progress(slot.run_id, result.rows, state, result.state)
                     launch(slot)
                     continue
                 store.finish_run(slot.run_id, result.rows, state, result.stop_reason,

@@ -432,13 +432,14 @@ class Store:
         with self.transaction() as conn:
             conn.execute("DELETE FROM logbook WHERE run_id = ? AND generation > ?", (run_id, generation))
 
-    def save_progress(self, run_id: int, rows: Sequence[LogRow], state: GAState) -> None:
-        """Logbook rows and the checkpoint after them, in one transaction."""
+    def save_progress(self, run_id: int, rows: Sequence[LogRow], state: GAState, encoded: bytes | None = None) -> None:
+        """Logbook rows and the checkpoint after them, in one transaction. ``encoded``: the
+        state's ``to_bytes()`` if the caller has it already (a worker's result), not made again."""
         with self.transaction() as conn:
             self._insert_rows(conn, run_id, rows)
             conn.execute(
                 "INSERT OR REPLACE INTO checkpoints (run_id, generation, state, created) VALUES (?, ?, ?, ?)",
-                (run_id, state.generation, state.to_bytes(), _now()),
+                (run_id, state.generation, encoded if encoded is not None else state.to_bytes(), _now()),
             )
             conn.execute("UPDATE runs SET updated = ?, generations = ? WHERE id = ?", (_now(), state.generation, run_id))
 
