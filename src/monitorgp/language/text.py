@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -86,6 +87,16 @@ def _parse_command(
     raise ProgramSyntaxError(source, line, f"{_EXPECTED_COMMAND}, got {text!r}")
 
 
+@lru_cache(maxsize=8192)
+def _known_command(content: str, language: Language) -> tuple[int, int, int] | None:
+    """The command a (whitespace-normalised) line holds, or None if it holds none. Cached: the
+    yardsticks assemble tens of thousands of baseline programs made of the same few lines."""
+    try:
+        return _parse_command(content, "", 0, language)
+    except ProgramSyntaxError:
+        return None
+
+
 def _parse_threshold(text: str, source: str, line: int, language: Language) -> int:
     value = float(text)
     steps = value / language.threshold_unit
@@ -110,16 +121,18 @@ def parse_program(
         content = raw_line.split("#", 1)[0].strip()
         if not content:
             continue
-        content = re.sub(r"\s+", " ", content)
-        header = _HEADER.fullmatch(content.upper())
-        if header is not None:
-            sections.append(_header_section(header, sections, len(commands), source, number))
-            continue
-        if content.endswith(":"):
+        content = " ".join(content.split())
+        if content.endswith(":"):  # only a header ends so
+            header = _HEADER.fullmatch(content.upper())
+            if header is not None:
+                sections.append(_header_section(header, sections, len(commands), source, number))
+                continue
             raise ProgramSyntaxError(
                 source, number, f"expected a section header (MAIN:, EVA 0|1|3 HANDLER:), got {content!r}"
             )
-        commands.append(_parse_command(content, source, number, language))
+        command = _known_command(content, language)
+        # A line that is no command is parsed again for the error, which names its place.
+        commands.append(command if command is not None else _parse_command(content, source, number, language))
     if not commands:
         raise ProgramSyntaxError(source, max(1, len(text.splitlines())), "the program has no commands")
     length = len(commands)
