@@ -575,8 +575,9 @@ def test_repeated_passes_agree_with_the_command_by_command_path(text, budget):
     genome = parse_program(text)
     for model in (SimParams(step_budget=budget), SimParams(step_budget=budget, obstacle_size=1.0, goal_spread=0.0),
                   SimParams(step_budget=budget, move_cost=0.3, monitor_cost=0.7)):
-        for distance in ((1, 4), (2, 10), (15, 18)):
-            trials = make_trials(7, 8, distance, 0.2, model)
+        # the paper's ranges, and a range and noise outside them
+        for distance, noise in (((1, 4), 0.2), ((2, 10), 0.2), ((15, 18), 0.2), ((6, 13), 2.0)):
+            trials = make_trials(7, 8, distance, noise, model)
             assert np.array_equal(evaluate(genome, trials, model).measures[0], _trace_measures(genome, trials, model))
 
 
