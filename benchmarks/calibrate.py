@@ -46,19 +46,24 @@ def experiment_text(name: str, seeds: int, sets: list[str], noise: str = "0.0,0.
     return grid + "[ga]\n" + "\n".join(ga) + "\n[sim]\n" + "\n".join(sim) + "\n"
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def grid_arguments(description: str, seeds: int, db: str, noise: str) -> tuple[argparse.Namespace, object]:
+    """The command line shared by the grid benchmarks, and the experiment it names."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--name", required=True)
     parser.add_argument("--set", dest="sets", action="append", default=[])
-    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--seeds", type=int, default=seeds)
     parser.add_argument("--workers", type=int, default=None)
-    parser.add_argument("--db", default="calibration.db")
-    parser.add_argument("--noise", default="0.0,0.2,1.0", help="noise levels, comma-separated")
+    parser.add_argument("--db", default=db)
+    parser.add_argument("--noise", default=noise, help="noise levels, comma-separated")
     parser.add_argument("--distances", default="1-4,2-10,15-18", help="distance ranges, comma-separated")
     parser.add_argument("--ga-settings", default="calibrated", help="the base: calibrated or paper-literal")
     args = parser.parse_args()
     text = experiment_text(args.name, args.seeds, args.sets, args.noise, args.distances, args.ga_settings)
-    experiment = parse_experiment(text, args.name, args.name)
+    return args, parse_experiment(text, args.name, args.name)
+
+
+def main() -> None:
+    args, experiment = grid_arguments(__doc__.splitlines()[0], 10, "calibration.db", "0.0,0.2,1.0")
     executor = make_executor(args.workers)
     started = time.perf_counter()
     with Store.open(args.db) as store:

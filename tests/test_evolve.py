@@ -494,3 +494,74 @@ def test_one_random_command_draws_what_a_batch_of_one_draws(distribution):
             int(v) for v in random_commands(batch, (1,), DEFAULT_LANGUAGE, distribution)[0])
         if k % 5 == 0:
             assert one.random() == batch.random()
+
+
+# ----------------------------------------------------------------------------- islands
+
+ISLANDS = replace(CALIBRATED, population=80, max_generations=14, training_pairs=15, islands=4, migration_interval=3,
+                  migrants=2, stagnation_limit=50)
+
+
+def test_islands_keep_their_own_elite_and_migrants_replace_the_next_islands_worst():
+    problem = Problem(CONDITION, 2, ISLANDS)
+    state, _ = initial_state(problem)
+    size = ISLANDS.island_size
+    migrations = 0
+    for _ in range(12):
+        new, _ = next_generation(problem, state)
+        g = new.generation
+        for island in range(ISLANDS.islands):
+            block = slice(island * size, (island + 1) * size)
+            # Each island's elite comes from that island only (before any migration).
+            order = island * size + np.argsort(-state.fitness[block], kind="stable")[: ISLANDS.elite_count]
+            front = island * size + np.arange(ISLANDS.elite_count)
+            if g % ISLANDS.migration_interval:
+                for j, i in zip(front, order, strict=True):
+                    assert np.array_equal(new.commands[j], state.commands[i]) and new.fitness[j] == state.fitness[i]
+        if g % ISLANDS.migration_interval == 0:
+            migrations += 1
+        state = new
+    assert migrations == 4
+    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.training_sim)
+    assert np.array_equal(fresh.fitness, state.fitness)  # carried and migrated fitness = a fresh evaluation
+
+
+def test_islands_are_deterministic_and_resumable_and_differ_from_one_population():
+    a = evolve(CONDITION, 9, ISLANDS, threads=1)
+    b = evolve(CONDITION, 9, ISLANDS, threads=2)
+    assert [r.deterministic() for r in a.logbook] == [r.deterministic() for r in b.logbook]
+    piece = evolve(CONDITION, 9, ISLANDS, max_new_generations=5)
+    rest = evolve(CONDITION, 9, ISLANDS, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in a.logbook]
+    assert rest.best_genome == a.best_genome
+    one = evolve(CONDITION, 9, replace(ISLANDS, islands=1))
+    assert [r.deterministic() for r in one.logbook] != [r.deterministic() for r in a.logbook]
+
+
+def test_migration_sends_each_islands_best_to_the_next_islands_worst():
+    from monitorgp.evolve.loop import migrate
+
+    params = replace(ISLANDS, population=12, islands=3, migrants=2, migration_interval=5)
+    fitness = np.array([5., 1., 9., 3., 7., 2., 8., 0., 4., 6., 11., 10.])  # islands of 4
+    other = fitness * 10
+    commands = np.zeros((12, 30, 3), dtype=np.int64)
+    commands[:, 0, 0] = np.arange(12)  # each genome marked by its index
+    pointers = np.zeros((12, 3), dtype=np.int64)
+    keys = [bytes([i]) for i in range(12)]
+    unchanged = (fitness.copy(), commands.copy())
+    migrate(params, 4, commands, pointers, [fitness, other], keys)  # not a migration generation
+    assert np.array_equal(fitness, unchanged[0]) and np.array_equal(commands, unchanged[1])
+    migrate(params, 10, commands, pointers, [fitness, other], keys)
+    # island 0 (5 1 9 3) sends 9 and 5 over island 1's 0 and 2 (indices 7, 5); island 1 (7 2 8 0)
+    # sends 8 and 7 over island 2's 4 and 6 (8, 9); island 2 (4 6 11 10) sends 11, 10 over 1, 3.
+    assert fitness.tolist() == [5., 11., 9., 10., 7., 5., 8., 9., 8., 7., 11., 10.]
+    assert commands[:, 0, 0].tolist() == [0, 10, 2, 11, 4, 0, 6, 2, 6, 4, 10, 11]
+    assert np.array_equal(other, fitness * 10)
+    assert keys == [bytes([i]) for i in commands[:, 0, 0]]
+
+
+@pytest.mark.parametrize("bad", [dict(islands=3), dict(islands=0), dict(islands=40, population=40),
+                                 dict(migrants=20), dict(migration_interval=0)])
+def test_invalid_island_settings_are_refused(bad):
+    with pytest.raises(ValueError):
+        replace(ISLANDS, **bad)

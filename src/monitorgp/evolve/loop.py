@@ -133,19 +133,76 @@ def initial_state(problem: Problem) -> tuple[GAState, LogRow]:
     return state, _row(state, p, len(fitness) + extra, time.perf_counter() - started, 0)
 
 
-def survivors(params: GAParams, state: GAState) -> np.ndarray:
-    """Indices of the individuals copied unchanged into the next generation.
+def survivors(params: GAParams, fitness: np.ndarray, reading_driven: np.ndarray) -> np.ndarray:
+    """Indices of the individuals of one island (or of the whole population, with one island)
+    copied unchanged into the next generation.
 
     The elite (the best by fitness) and, if the GA keeps a reading niche, the best of the other
     genomes that move by a range reading on at least half the training trials.
     """
-    order = np.argsort(-state.fitness, kind="stable")
+    order = np.argsort(-fitness, kind="stable")
     elites = order[: params.elite_count]
     if params.reading_niche_count == 0:
         return elites
     rest = order[params.elite_count :]
-    niche = rest[state.reading_driven[rest] >= 0.5][: params.reading_niche_count]
+    niche = rest[reading_driven[rest] >= 0.5][: params.reading_niche_count]
     return np.concatenate([elites, niche])
+
+
+def breed(problem: Problem, state: GAState,
+          rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(sources, offspring commands, offspring pointers, varied) of the next generation, island by island.
+
+    The next population is, island after island, that island's survivors then its offspring:
+    tournament winners of the island, crossed over among themselves and mutated. ``sources``
+    gives, for each member of the next population, the index in ``state`` it was copied from
+    (before variation); ``varied`` which offspring crossover or mutation changed.
+    """
+    p = problem.params
+    mutation_rate, crossover_rate = p.rates(state.stagnation)
+    size = p.island_size
+    sources, commands, pointers, varied = [], [], [], []
+    for island in range(p.islands):
+        offset = island * size
+        fitness = state.fitness[offset : offset + size]
+        kept = offset + survivors(p, fitness, state.reading_driven[offset : offset + size])
+        parents = offset + tournament(rng, fitness, size - len(kept), p.tournament_size)
+        children = state.commands[parents].copy()
+        children_pointers = state.pointers[parents].copy()
+        changed = crossover(rng, children, crossover_rate)
+        changed |= mutate(rng, children, children_pointers, mutation_rate, p.mutation_weights, problem.sim.language,
+                          p.command_distribution)
+        sources += [kept, parents]
+        commands += [state.commands[kept], children]
+        pointers += [state.pointers[kept], children_pointers]
+        varied += [np.zeros(len(kept), dtype=bool), changed]
+    return np.concatenate(sources), np.concatenate(commands), np.concatenate(pointers), np.concatenate(varied)
+
+
+def migrate(params: GAParams, generation: int, commands: np.ndarray, pointers: np.ndarray,
+            values: list[np.ndarray], keys: list[bytes] | None) -> None:
+    """In place, every ``migration_interval`` generations: the ``migrants`` best of each island
+    replace the worst of the next (island k sends to k + 1, the last to the first), with their
+    fitness and other per-individual values. Deterministic: no draw."""
+    if params.islands == 1 or params.migrants == 0 or generation % params.migration_interval:
+        return
+    size, fitness = params.island_size, values[0]
+    moves = []
+    for island in range(params.islands):
+        offset, target = island * size, ((island + 1) % params.islands) * size
+        best = offset + np.argsort(-fitness[offset : offset + size], kind="stable")[: params.migrants]
+        worst = target + np.argsort(fitness[target : target + size], kind="stable")[: params.migrants]
+        moves.append((best, worst))
+    # Every island's emigrants are chosen before any arrive, so the order of islands does not matter.
+    moves = [(best.copy(), worst, commands[best].copy(), pointers[best].copy(), [v[best].copy() for v in values],
+              None if keys is None else [keys[i] for i in best]) for best, worst in moves]
+    for _best, worst, c, ptr, vals, ks in moves:
+        commands[worst], pointers[worst] = c, ptr
+        for v, new in zip(values, vals, strict=True):
+            v[worst] = new
+        if keys is not None:
+            for i, key in zip(worst, ks, strict=True):
+                keys[i] = key
 
 
 def behaviour_keys_of(commands: np.ndarray, pointers: np.ndarray, language) -> list[bytes]:
@@ -159,25 +216,12 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
     p = problem.params
     g = state.generation + 1
     rng = generation_rng(problem.seed, g)
-    mutation_rate, crossover_rate = p.rates(state.stagnation)
-
-    elites = survivors(p, state)
-    parents = tournament(rng, state.fitness, p.population - len(elites), p.tournament_size)
-    commands = state.commands[parents].copy()
-    pointers = state.pointers[parents].copy()
-    changed = crossover(rng, commands, crossover_rate)
-    changed |= mutate(rng, commands, pointers, mutation_rate, p.mutation_weights, problem.sim.language,
-                      p.command_distribution)
-
-    all_commands = np.concatenate([state.commands[elites], commands])
-    all_pointers = np.concatenate([state.pointers[elites], pointers])
+    source, all_commands, all_pointers, todo = breed(problem, state, rng)
     if p.training_noise == "fixed":
         # Same training noise every generation: a genome's fitness never changes, so elites and
         # unvaried copies keep their parent's value, and so does a varied genome that runs the
         # same commands as one of the last generation (a change in dead code) or as another new
         # one: only one genome per new behaviour is evaluated.
-        source = np.concatenate([elites, parents])
-        todo = np.concatenate([np.zeros(len(elites), dtype=bool), changed])
         fitness, reading_driven = state.fitness[source], state.reading_driven[source]
         evaluated = 0
         old_keys = problem.population_keys(state)
@@ -200,10 +244,12 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
                 for group, score, share in zip(fresh.values(), scores, shares, strict=True):
                     fitness[group], reading_driven[group] = score, share
                 evaluated = len(first)
+        migrate(p, g, all_commands, all_pointers, [fitness, reading_driven], keys)
         problem._keys = (g, keys)
     else:
         fitness, reading_driven = problem.fitness(all_commands, all_pointers, g)
         evaluated = len(fitness)
+        migrate(p, g, all_commands, all_pointers, [fitness, reading_driven], None)
 
     best, best_fitness, extra = problem.champion(all_commands, all_pointers, fitness)
     evaluated += extra
@@ -303,7 +349,7 @@ def final_selection(problem: Problem, state: GAState) -> GAState:
     Deterministic and idempotent.
     """
     p = problem.params
-    top = np.argsort(-state.fitness, kind="stable")[: max(1, p.elite_count)]
+    top = np.argsort(-state.fitness, kind="stable")[: max(1, p.elite_count * p.islands)]
     commands = np.concatenate([state.best_commands[None], state.commands[top]])
     pointers = np.concatenate([state.best_pointers[None], state.pointers[top]])
     trials = problem.condition.trials(problem.seed, max(p.final_selection_pairs, p.training_pairs), problem.sim)

@@ -64,6 +64,14 @@ class GAParams:
     # At the end, pick the run's result among its final elite by fitness on this many pairs of
     # its training stream (0: the best by training fitness, as in the paper).
     final_selection_pairs: int = 300
+    # Islands: the population splits into this many equal demes, each with its own elite,
+    # tournaments, crossover and mutation; every migration_interval generations the
+    # `migrants` best of each island replace the worst of the next one (a ring). Separate
+    # demes keep several lines of descent alive, so one early leader does not take over the
+    # whole population (1: one panmictic population, as before).
+    islands: int = field(default=1, metadata=added_later(1))
+    migration_interval: int = field(default=20, metadata=added_later(20))
+    migrants: int = field(default=2, metadata=added_later(2))
 
     def __post_init__(self) -> None:
         if self.population < 2:
@@ -101,6 +109,14 @@ class GAParams:
         for name in ("training_pairs", "test_pairs", "final_selection_pairs"):
             if getattr(self, name) > MAX_PAIRS:
                 raise ValueError(f"{name} must be at most {MAX_PAIRS}, got {getattr(self, name)}")
+        if self.islands < 1 or self.population % self.islands:
+            raise ValueError(f"islands must be at least 1 and divide the population ({self.population}), got {self.islands}")
+        if self.population // self.islands < 2:
+            raise ValueError(f"each island needs at least 2 individuals, got {self.population} / {self.islands}")
+        if self.migration_interval < 1:
+            raise ValueError(f"migration_interval must be at least 1, got {self.migration_interval}")
+        if not 0 <= self.migrants < self.population // self.islands:
+            raise ValueError(f"migrants must be in [0, island size), got {self.migrants}")
         if self.training_noise not in TRAINING_NOISE_MODES:
             raise ValueError(f"training_noise must be 'fixed' or 'resample', got {self.training_noise!r}")
         if min(self.mutation_weights) < 0 or sum(self.mutation_weights) <= 0:
@@ -121,12 +137,18 @@ class GAParams:
                 self.insert_weight, self.delete_weight)
 
     @property
+    def island_size(self) -> int:
+        return self.population // self.islands
+
+    @property
     def elite_count(self) -> int:
-        return int(round(self.elite_fraction * self.population))
+        """Elites of each island (of the population, with one island)."""
+        return int(round(self.elite_fraction * self.island_size))
 
     @property
     def reading_niche_count(self) -> int:
-        return int(round(self.reading_niche_fraction * self.population))
+        """Reading-niche survivors of each island."""
+        return int(round(self.reading_niche_fraction * self.island_size))
 
     def rates(self, stagnation: int) -> tuple[float, float]:
         """(mutation, crossover) rates after ``stagnation`` generations without improvement.
