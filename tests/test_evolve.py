@@ -565,3 +565,50 @@ def test_migration_sends_each_islands_best_to_the_next_islands_worst():
 def test_invalid_island_settings_are_refused(bad):
     with pytest.raises(ValueError):
         replace(ISLANDS, **bad)
+
+
+# ----------------------------------------------------------------------------- the end of shaping
+
+SHAPING = replace(CALIBRATED, population=60, max_generations=40, training_pairs=15, stagnation_limit=12,
+                  shaping_patience=4)
+
+
+def test_shaping_ends_after_its_patience_and_the_search_goes_on_under_the_models_fitness():
+    problem = Problem(CONDITION, 3, SHAPING)
+    state, _ = initial_state(problem)
+    switched = None
+    while state.generation < SHAPING.max_generations and state.stagnation < SHAPING.stagnation_limit:
+        before = state
+        state, row = next_generation(problem, state)
+        if state.shaping_ended and not before.shaping_ended:
+            switched = state.generation
+            assert before.stagnation + 1 == SHAPING.shaping_patience and state.stagnation == 0
+            assert state.best_generation == state.generation
+            # The best so far is the better, by the model's fitness, of the old best and the population's best.
+            old = evaluate(before.best_genome, problem.fixed_trials(), problem.sim).fitness[0]
+            assert state.best_fitness == pytest.approx(max(old, state.fitness.max()))
+            assert row.evaluations > 0
+        if not state.shaping_ended:
+            assert state.stagnation <= SHAPING.shaping_patience
+    assert switched is not None and state.shaping_ended
+    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.sim)
+    assert np.array_equal(fresh.fitness, state.fitness)  # the model's fitness, not the shaped reward
+    shaped = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.training_sim)
+    assert not np.array_equal(shaped.fitness, state.fitness)
+
+
+def test_a_run_that_ends_shaping_resumes_exactly_and_the_setting_is_neutral_when_unset():
+    from monitorgp.experiment.runs import RunSpec
+
+    whole = evolve(CONDITION, 3, SHAPING)
+    assert whole.state.shaping_ended
+    piece = evolve(CONDITION, 3, SHAPING, max_new_generations=3)  # before the switch
+    assert not piece.state.shaping_ended
+    rest = evolve(CONDITION, 3, SHAPING, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in whole.logbook]
+    assert rest.best_genome == whole.best_genome and rest.best_fitness == whole.best_fitness
+    assert "shaping_patience" not in RunSpec(CONDITION, 3, CALIBRATED).definition()["ga"]
+    never = evolve(CONDITION, 3, replace(SHAPING, shaping_patience=None))
+    assert not never.state.shaping_ended
+    with pytest.raises(ValueError):
+        replace(SHAPING, shaping_patience=0)

@@ -72,16 +72,22 @@ class Problem:
     @property
     def training_sim(self) -> SimParams:
         """The model as training sees it (a shaped closeness scale, if the GA asks for one)."""
-        scale = self.params.training_closeness_scale
-        return self.sim if scale is None else replace(self.sim, closeness_scale=scale)
+        return self.sim_of(shaped=True)
 
-    def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> tuple[np.ndarray, np.ndarray]:
+    def sim_of(self, shaped: bool) -> SimParams:
+        """The model as training sees it while shaping lasts (``shaped``) or after it ended."""
+        scale = self.params.training_closeness_scale
+        return self.sim if scale is None or not shaped else replace(self.sim, closeness_scale=scale)
+
+    def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int,
+                shaped: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """(training fitness, share of trials moved by a reading) of each genome: see GAState.reading_driven."""
         batch = GenomeBatch.uniform(commands, pointers)
-        result = evaluate(batch, self.training_trials(generation), self.training_sim, self.threads)
+        result = evaluate(batch, self.training_trials(generation), self.sim_of(shaped), self.threads)
         return result.fitness, (result.measure("pr_distance") > 0).mean(axis=1)
 
-    def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray) -> tuple[int, float, int]:
+    def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray,
+                 shaped: bool = True) -> tuple[int, float, int]:
         """(index, training fitness, evaluations) of the generation's best individual.
 
         Under fixed noise that is the best of ``fitness``. When the noise is resampled, the best
@@ -94,7 +100,7 @@ class Problem:
             return best, float(fitness[best]), 0
         pool = np.argsort(-fitness, kind="stable")[:CHAMPION_POOL]
         batch = GenomeBatch.uniform(commands[pool], pointers[pool])
-        fixed = evaluate(batch, self.fixed_trials(), self.training_sim, self.threads).fitness
+        fixed = evaluate(batch, self.fixed_trials(), self.sim_of(shaped), self.threads).fitness
         best = int(np.argmax(fixed))
         return int(pool[best]), float(fixed[best]), len(pool)
 
@@ -216,6 +222,7 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
     p = problem.params
     g = state.generation + 1
     rng = generation_rng(problem.seed, g)
+    shaped = not state.shaping_ended
     source, all_commands, all_pointers, todo = breed(problem, state, rng)
     if p.training_noise == "fixed":
         # Same training noise every generation: a genome's fitness never changes, so elites and
@@ -240,18 +247,18 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
                     fresh.setdefault(key, []).append(int(i))
             if fresh:
                 first = np.array([group[0] for group in fresh.values()])
-                scores, shares = problem.fitness(all_commands[first], all_pointers[first], g)
+                scores, shares = problem.fitness(all_commands[first], all_pointers[first], g, shaped)
                 for group, score, share in zip(fresh.values(), scores, shares, strict=True):
                     fitness[group], reading_driven[group] = score, share
                 evaluated = len(first)
         migrate(p, g, all_commands, all_pointers, [fitness, reading_driven], keys)
         problem._keys = (g, keys)
     else:
-        fitness, reading_driven = problem.fitness(all_commands, all_pointers, g)
+        fitness, reading_driven = problem.fitness(all_commands, all_pointers, g, shaped)
         evaluated = len(fitness)
         migrate(p, g, all_commands, all_pointers, [fitness, reading_driven], None)
 
-    best, best_fitness, extra = problem.champion(all_commands, all_pointers, fitness)
+    best, best_fitness, extra = problem.champion(all_commands, all_pointers, fitness, shaped)
     evaluated += extra
     improved = best_fitness > state.best_fitness
     new = GAState(
@@ -262,8 +269,48 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         best_generation=g if improved else state.best_generation,
         stagnation=0 if improved else state.stagnation + 1,
         evaluations=state.evaluations + evaluated, reading_driven=reading_driven,
+        shaping_ended=state.shaping_ended,
     )
+    if shaped and shaping_ends(p, new):
+        new = end_shaping(problem, new)
+        evaluated += new.evaluations - (state.evaluations + evaluated)
     return new, _row(new, p, evaluated, time.perf_counter() - started, state.stagnation)
+
+
+def shaping_ends(params: GAParams, state: GAState) -> bool:
+    """Whether the shaped training reward gives way to the model's after ``state``."""
+    return (params.shaping_patience is not None and params.training_closeness_scale is not None
+            and not state.shaping_ended and state.stagnation >= params.shaping_patience)
+
+
+def end_shaping(problem: Problem, state: GAState) -> GAState:
+    """The state re-scored by the model's own fitness, from which the search goes on under it.
+
+    Shaping (a flatter closeness reward) helps evolution find its way towards the goal, but the
+    best program under the shaped reward is not the model's best: it trades the last, most
+    valuable closeness for energy. So once the shaped search has stalled, the population is
+    scored by the model's fitness (one evaluation per distinct behaviour), the best so far is
+    re-scored too and stays the best unless a member of the population now beats it, and
+    stagnation starts again from 0.
+    """
+    keys = problem.population_keys(state)
+    first: dict[bytes, int] = {}
+    for i, key in enumerate(keys):
+        first.setdefault(key, i)
+    rows = np.array(list(first.values()))
+    scores, _ = problem.fitness(state.commands[rows], state.pointers[rows], state.generation, shaped=False)
+    by_key = dict(zip(first, scores, strict=True))
+    fitness = np.array([by_key[key] for key in keys])
+    best, best_fitness, extra = problem.champion(state.commands, state.pointers, fitness, shaped=False)
+    batch = GenomeBatch.uniform(state.best_commands[None], state.best_pointers[None])
+    previous = float(evaluate(batch, problem.fixed_trials(), problem.sim, problem.threads).fitness[0])
+    if best_fitness > previous:
+        best_commands, best_pointers = state.commands[best].copy(), state.pointers[best].copy()
+    else:
+        best_commands, best_pointers, best_fitness = state.best_commands, state.best_pointers, previous
+    return replace(state, fitness=fitness, best_commands=best_commands, best_pointers=best_pointers,
+                   best_fitness=best_fitness, best_generation=state.generation, stagnation=0, shaping_ended=True,
+                   evaluations=state.evaluations + len(rows) + extra + 1)
 
 
 def stop_reason(params: GAParams, state: GAState) -> str | None:

@@ -64,6 +64,11 @@ class GAParams:
     # At the end, pick the run's result among its final elite by fitness on this many pairs of
     # its training stream (0: the best by training fitness, as in the paper).
     final_selection_pairs: int = 300
+    # Shaping ends: after this many generations without improvement under the shaped training
+    # reward, the population is re-scored by the model's own fitness and the search goes on
+    # under it, stagnation counted afresh (None: shaped to the end). The shaped reward helps the
+    # search towards the goal, but its best program is not the model's (docs/evolution.md).
+    shaping_patience: int | None = field(default=None, metadata=added_later(None))
     # Islands: the population splits into this many equal demes, each with its own elite,
     # tournaments, crossover and mutation; every migration_interval generations the
     # `migrants` best of each island replace the worst of the next one (a ring). Separate
@@ -109,6 +114,8 @@ class GAParams:
         for name in ("training_pairs", "test_pairs", "final_selection_pairs"):
             if getattr(self, name) > MAX_PAIRS:
                 raise ValueError(f"{name} must be at most {MAX_PAIRS}, got {getattr(self, name)}")
+        if self.shaping_patience is not None and self.shaping_patience < 1:
+            raise ValueError(f"shaping_patience must be at least 1 (or unset), got {self.shaping_patience}")
         if self.islands < 1 or self.population % self.islands:
             raise ValueError(f"islands must be at least 1 and divide the population ({self.population}), got {self.islands}")
         if self.population // self.islands < 2:

@@ -38,6 +38,9 @@ class GAState:
     # GAParams.reading_niche_fraction selects on. A checkpoint written before it existed reads
     # back as all zeros.
     reading_driven: np.ndarray | None = None
+    # Whether the shaped training reward has given way to the model's (GAParams.shaping_patience);
+    # a checkpoint written before it existed reads back as False: shaping on, as it always was.
+    shaping_ended: bool = False
 
     def __post_init__(self) -> None:
         if self.reading_driven is None:
