@@ -71,7 +71,8 @@ def plot_trials(
     """Write a PNG with one panel per trial (at most ``max_trials``); returns panels drawn."""
     shown = list(trials)[:max_trials]
     rows = len(shown)
-    fig, axes = plt.subplots(rows, 1, figsize=(10, 1.5 * rows + 1.0), squeeze=False)
+    height = 1.5 * rows + 1.0
+    fig, axes = plt.subplots(rows, 1, figsize=(10, height), squeeze=False)
     for ax, trial in zip(axes.flat, shown, strict=False):
         draw_trial(ax, trial, params)
     # One distance scale for every panel, so paths of different lengths compare at a glance.
@@ -82,8 +83,12 @@ def plot_trials(
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
+        fig.suptitle(title, fontsize=10, y=1 - 0.1 / height, va="top")
+    # Fixed margins in inches (the title above, the legend below, each panel's title and tick
+    # labels between panels): tight_layout measured every text and took half a report's figure time.
+    gap, top, bottom = 0.5, 0.7, 0.45
+    panel = (height - top - bottom - gap * (rows - 1)) / rows
+    fig.subplots_adjust(left=0.05, right=0.99, top=1 - top / height, bottom=bottom / height, hspace=gap / panel)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return len(shown)

@@ -184,7 +184,7 @@ def trace(
     kernel.trace_genome(*inputs, measures, traces, event_counts)
     canon = params.language.canonical_commands(genome.commands)
     texts = [format_command(*c, params.language) for c in canon]
-    return [_trial(trials, t, first + t, measures[0, t], [_event(row, canon, texts) for row in traces[t, : event_counts[t]]])
+    return [_trial(trials, t, first + t, measures[0, t], _events(traces[t, : event_counts[t]], canon, texts))
             for t in range(count)]
 
 
@@ -196,28 +196,36 @@ def _measure_dict(row: np.ndarray) -> dict[str, float]:
     return out
 
 
-def _event(row: np.ndarray, canon: np.ndarray, texts: list[str]) -> dict[str, object]:
-    pc = int(row[kernel.T_PC])
-    op = Op(int(row[kernel.T_OP]))
-    segment = int(row[kernel.T_SEGMENT])
-    value = float(row[kernel.T_VALUE])
-    event: dict[str, object] = {
-        "step": int(row[kernel.T_STEP]),
-        "segment": "main" if segment == kernel.SEGMENT_MAIN else f"EVA {segment} handler",
-        "pc": pc,
-        "op": OP_KEYWORD[op],
-        "command": texts[pc],
-        "x": float(row[kernel.T_X]),
-        "y": float(row[kernel.T_Y]),
-        "heading": int(row[kernel.T_HEADING]),
-        "energy": float(row[kernel.T_ENERGY]),
-        "hits": int(row[kernel.T_HITS]),
-    }
-    if op in (Op.MONITOR, Op.IF_STOP, Op.LOOP_EVA, Op.ENABLE, Op.DISABLE):
-        event["eva"] = int(canon[pc, 1])
-    if not math.isnan(value):
-        event["value"] = int(value) if op in (Op.LOOP_TIMES, Op.LOOP_EVA) else value
-    return event
+_EVA_OPS = (Op.MONITOR, Op.IF_STOP, Op.LOOP_EVA, Op.ENABLE, Op.DISABLE)
+_COUNT_OPS = (Op.LOOP_TIMES, Op.LOOP_EVA)
+
+
+def _events(rows: np.ndarray, canon: np.ndarray, texts: list[str]) -> list[dict[str, object]]:
+    """The recorded commands of one trial as dicts, column by column (a report traces a million)."""
+    ints = rows[:, [kernel.T_STEP, kernel.T_SEGMENT, kernel.T_PC, kernel.T_OP, kernel.T_HEADING, kernel.T_HITS]]
+    ints = ints.astype(np.int64).tolist()
+    floats = rows[:, [kernel.T_X, kernel.T_Y, kernel.T_ENERGY, kernel.T_VALUE]].tolist()
+    events = []
+    for (step, segment, pc, op, heading, hits), (x, y, energy, value) in zip(ints, floats, strict=True):
+        op = Op(op)
+        event: dict[str, object] = {
+            "step": step,
+            "segment": "main" if segment == kernel.SEGMENT_MAIN else f"EVA {segment} handler",
+            "pc": pc,
+            "op": OP_KEYWORD[op],
+            "command": texts[pc],
+            "x": x,
+            "y": y,
+            "heading": heading,
+            "energy": energy,
+            "hits": hits,
+        }
+        if op in _EVA_OPS:
+            event["eva"] = int(canon[pc, 1])
+        if not math.isnan(value):
+            event["value"] = int(value) if op in _COUNT_OPS else value
+        events.append(event)
+    return events
 
 
 __all__ = [
