@@ -232,24 +232,32 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         fitness, reading_driven = state.fitness[source], state.reading_driven[source]
         evaluated = 0
         old_keys = problem.population_keys(state)
-        keys = [old_keys[i] for i in source]
+        keys = [old_keys[i] for i in source.tolist()]
         if todo.any():
             known = {key: i for i, key in enumerate(old_keys)}
-            varied = np.flatnonzero(todo)
-            fresh: dict[bytes, list[int]] = {}
+            varied = np.flatnonzero(todo).tolist()
+            copies, originals = [], []  # varied genomes that behave as one of the last generation
+            first: list[int] = []  # one genome per new behaviour, in order of first appearance
+            fresh: dict[bytes, int] = {}  # new behaviour -> its place in `first`
+            targets, slots = [], []
             for i, key in zip(varied, behaviour_keys_of(all_commands[varied], all_pointers[varied], problem.sim.language),
                               strict=True):
                 keys[i] = key
                 index = known.get(key)
                 if index is not None:
-                    fitness[i], reading_driven[i] = state.fitness[index], state.reading_driven[index]
-                else:
-                    fresh.setdefault(key, []).append(int(i))
-            if fresh:
-                first = np.array([group[0] for group in fresh.values()])
+                    copies.append(i)
+                    originals.append(index)
+                    continue
+                slot = fresh.get(key)
+                if slot is None:
+                    slot = fresh[key] = len(first)
+                    first.append(i)
+                targets.append(i)
+                slots.append(slot)
+            fitness[copies], reading_driven[copies] = state.fitness[originals], state.reading_driven[originals]
+            if first:
                 scores, shares = problem.fitness(all_commands[first], all_pointers[first], g, shaped)
-                for group, score, share in zip(fresh.values(), scores, shares, strict=True):
-                    fitness[group], reading_driven[group] = score, share
+                fitness[targets], reading_driven[targets] = scores[slots], shares[slots]
                 evaluated = len(first)
         migrate(p, g, all_commands, all_pointers, [fitness, reading_driven], keys)
         problem._keys = (g, keys)

@@ -275,7 +275,9 @@ def behaviour_keys(batch: GenomeBatch, language: Language = DEFAULT_LANGUAGE) ->
     beyond an operand's range — which a mutation can change without changing the program.
     """
     n, width = batch.commands.shape[:2]
-    rows = np.empty((n, 4 + 3 * width), dtype=np.int64)
+    # int16 holds every field (operands < 102, segment lengths <= width) in a quarter of the
+    # bytes to hash; wider genomes than a GA's keep int64.
+    rows = np.empty((n, 4 + 3 * width), dtype=np.int16 if width < 2**15 else np.int64)
     _behaviour_rows(np.ascontiguousarray(batch.commands, dtype=np.int64),
                     np.ascontiguousarray(batch.pointers, dtype=np.int64),
                     np.ascontiguousarray(batch.lengths, dtype=np.int64), language.modulus_table(), rows)
