@@ -476,8 +476,9 @@ def test_cached_fitness_is_the_fitness_a_fresh_evaluation_gives():
     params = replace(CALIBRATED, population=150, max_generations=25, final_selection_pairs=0)
     result = evolve(CONDITION, 21, params)
     state = result.state
-    fresh, reading_driven = Problem(CONDITION, 21, params).fitness(state.commands, state.pointers, state.generation)
+    fresh, reading_driven, cells = Problem(CONDITION, 21, params).fitness(state.commands, state.pointers, state.generation)
     assert np.array_equal(state.fitness, fresh) and np.array_equal(state.reading_driven, reading_driven)
+    assert np.array_equal(state.cells, cells)
     saved = [row.evaluations for row in result.logbook[1:]]
     assert sum(saved) < (params.population - params.elite_count) * 25  # something was saved
 
@@ -612,3 +613,79 @@ def test_a_run_that_ends_shaping_resumes_exactly_and_the_setting_is_neutral_when
     assert not never.state.shaping_ended
     with pytest.raises(ValueError):
         replace(SHAPING, shaping_patience=0)
+
+
+# ----------------------------------------------------------------------------- the behaviour archive
+
+ARCHIVED = replace(CALIBRATED, population=80, max_generations=15, training_pairs=15, archive_share=0.25)
+
+
+def test_behaviour_cells_classify_readings_moves_by_reading_and_stops():
+    from monitorgp.evolve.archive import CELLS, behaviour_cells
+    from monitorgp.language import parse_program
+
+    trials = CONDITION.trials(0, 20)
+    nothing = parse_program("MAIN:\n  NOP\n")
+    blind = parse_program("MAIN:\n  SETCOURSEGOAL\n  LOOP 10 TIMES\n  MOVE\n")
+    pr = parse_program("MAIN:\n  SETCOURSEGOAL\n  LOOP 10 TIMES\n  MONITOR EVA 3\n  IF EVA 3 <= 0.5 THEN STOP\n"
+                       "  LOOP EVA 3 TIMES\n  LOOP 4 TIMES\n  MOVE\n")
+    once = parse_program("MAIN:\n  SETCOURSEGOAL\n  MONITOR EVA 3\n  LOOP EVA 3 TIMES\n  LOOP 5 TIMES\n  MOVE\n")
+    measures = evaluate(GenomeBatch.from_genomes([nothing, blind, pr, once]), trials).measures
+    cells = behaviour_cells(measures)
+    assert cells[0] == cells[1] == 0  # no reading, nothing moved by one, no STOP
+    readings = measures[2, :, 4].mean()
+    assert readings > 2.5
+    stops = (measures[2, :, 12] == 1).mean() >= 0.5
+    assert cells[2] % 2 == stops and cells[2] // 10 >= 3 and (cells[2] // 2) % 5 == 4  # all its moves follow readings
+    assert cells[3] // 10 == 1 and cells[3] % 2 == 0 and (cells[3] // 2) % 5 == 4  # one reading, moved by it
+    assert len(set(cells.tolist())) == 3 and cells.max() < CELLS
+
+
+def test_archive_keeps_the_best_of_each_cell_and_draws_only_filled_cells():
+    from monitorgp.evolve.archive import Archive
+
+    archive = Archive.empty(2)
+    commands = np.arange(5 * 2 * 3).reshape(5, 2, 3)
+    pointers = np.arange(15).reshape(5, 3)
+    fitness = np.array([3.0, 5.0, 5.0, 1.0, 2.0])
+    cells = np.array([7, 7, 7, 9, 9])
+    updated = archive.update(commands, pointers, fitness, cells)
+    assert updated.filled.tolist() == [7, 9]
+    assert np.array_equal(updated.commands[7], commands[1]) and updated.fitness[7] == 5.0  # first of the equal best
+    assert np.array_equal(updated.pointers[9], pointers[4]) and updated.fitness[9] == 2.0
+    assert np.isneginf(archive.fitness).all()  # the old archive is unchanged (a state is a value)
+    same = updated.update(commands[[0]], pointers[[0]], np.array([5.0]), np.array([7]))
+    assert same is updated  # an equal newcomer does not replace
+    better = updated.update(commands[[3]], pointers[[3]], np.array([6.0]), np.array([9]))
+    assert np.array_equal(better.commands[9], commands[3]) and better.fitness[9] == 6.0 and better.fitness[7] == 5.0
+    drawn = better.draw(np.random.default_rng(0), 200)
+    assert set(drawn.tolist()) == {7, 9}
+
+
+def test_a_run_with_an_archive_keeps_it_exact_and_resumes():
+    from monitorgp.evolve.archive import behaviour_cells
+
+    whole = evolve(CONDITION, 4, ARCHIVED, threads=1)
+    state = whole.state
+    archive = state.archive
+    assert len(archive.filled) >= 3
+    filled = archive.filled
+    problem = Problem(CONDITION, 4, ARCHIVED)
+    fresh = evaluate(GenomeBatch.uniform(archive.commands[filled], archive.pointers[filled]), problem.fixed_trials(),
+                     problem.training_sim)
+    assert np.array_equal(fresh.fitness, archive.fitness[filled])  # each member's fitness, and
+    assert np.array_equal(behaviour_cells(fresh.measures), filled)  # each in its own cell
+    population = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.training_sim)
+    assert np.array_equal(population.fitness, state.fitness)
+    assert np.array_equal(behaviour_cells(population.measures), state.cells)
+    for cell in filled:  # no member of the last population beats its cell's archive member
+        assert state.fitness[state.cells == cell].max(initial=-np.inf) <= archive.fitness[cell]
+    two = evolve(CONDITION, 4, ARCHIVED, threads=2)
+    assert [r.deterministic() for r in two.logbook] == [r.deterministic() for r in whole.logbook]
+    piece = evolve(CONDITION, 4, ARCHIVED, max_new_generations=6)
+    rest = evolve(CONDITION, 4, ARCHIVED, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in whole.logbook]
+    assert np.array_equal(rest.state.archive_fitness, archive.fitness)
+    plain = evolve(CONDITION, 4, replace(ARCHIVED, archive_share=0.0))
+    assert plain.state.archive is None
+    assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in whole.logbook]

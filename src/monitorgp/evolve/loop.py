@@ -21,6 +21,7 @@ import numpy as np
 
 from ..language import Genome, GenomeBatch, behaviour_keys
 from ..sim import DEFAULT_PARAMS, TRAIN_STREAM, Condition, SimParams, Trials, evaluate
+from .archive import Archive, behaviour_cells
 from .operators import crossover, initial_population, mutate, tournament
 from .params import CALIBRATED, GAParams
 from .state import GAState, LogRow
@@ -80,11 +81,12 @@ class Problem:
         return self.sim if scale is None or not shaped else replace(self.sim, closeness_scale=scale)
 
     def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int,
-                shaped: bool = True) -> tuple[np.ndarray, np.ndarray]:
-        """(training fitness, share of trials moved by a reading) of each genome: see GAState.reading_driven."""
+                shaped: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(training fitness, share of trials moved by a reading, behaviour cell) of each genome:
+        see GAState.reading_driven and evolve.archive."""
         batch = GenomeBatch.uniform(commands, pointers)
         result = evaluate(batch, self.training_trials(generation), self.sim_of(shaped), self.threads)
-        return result.fitness, (result.measure("pr_distance") > 0).mean(axis=1)
+        return result.fitness, (result.measure("pr_distance") > 0).mean(axis=1), behaviour_cells(result.measures)
 
     def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray,
                  shaped: bool = True) -> tuple[int, float, int]:
@@ -128,15 +130,31 @@ def initial_state(problem: Problem) -> tuple[GAState, LogRow]:
     rng = generation_rng(problem.seed, 0)
     commands, pointers = initial_population(rng, p.population, p.genome_length,
                                             problem.sim.language, p.command_distribution)
-    fitness, reading_driven = problem.fitness(commands, pointers, 0)
+    fitness, reading_driven, cells = problem.fitness(commands, pointers, 0)
     best, best_fitness, extra = problem.champion(commands, pointers, fitness)
     state = GAState(
         generation=0, commands=commands, pointers=pointers, fitness=fitness,
         best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
         best_fitness=best_fitness, best_generation=0, stagnation=0,
         evaluations=len(fitness) + extra, reading_driven=reading_driven,
+        **_archive_fields(p, None, commands, pointers, fitness, cells),
     )
     return state, _row(state, p, len(fitness) + extra, time.perf_counter() - started, 0)
+
+
+def _archive_fields(params: GAParams, archive: Archive | None, commands, pointers, fitness, cells) -> dict:
+    """GAState fields of the behaviour cells and the archive, updated with a population (if given)."""
+    if params.archive_share == 0:
+        return {"cells": cells} if cells is not None else {}
+    if archive is None:
+        archive = Archive.empty(params.genome_length)
+    if commands is not None:
+        archive = archive.update(commands, pointers, fitness, cells)
+    out = {"archive_commands": archive.commands, "archive_pointers": archive.pointers,
+           "archive_fitness": archive.fitness}
+    if cells is not None:
+        out["cells"] = cells
+    return out
 
 
 def survivors(params: GAParams, fitness: np.ndarray, reading_driven: np.ndarray) -> np.ndarray:
@@ -167,17 +185,29 @@ def breed(problem: Problem, state: GAState,
     p = problem.params
     mutation_rate, crossover_rate = p.rates(state.stagnation)
     size = p.island_size
+    archive = state.archive
     sources, commands, pointers, varied = [], [], [], []
     for island in range(p.islands):
         offset = island * size
         fitness = state.fitness[offset : offset + size]
         kept = offset + survivors(p, fitness, state.reading_driven[offset : offset + size])
-        parents = offset + tournament(rng, fitness, size - len(kept), p.tournament_size)
+        offspring = size - len(kept)
+        from_archive = int(round(p.archive_share * offspring)) if archive is not None else 0
+        parents = offset + tournament(rng, fitness, offspring - from_archive, p.tournament_size)
         children = state.commands[parents].copy()
         children_pointers = state.pointers[parents].copy()
+        if from_archive:
+            # Offspring of archive members count as varied (source 0 is a placeholder), so they
+            # are keyed and scored like any new genome.
+            drawn = archive.draw(rng, from_archive)
+            children = np.concatenate([children, archive.commands[drawn]])
+            children_pointers = np.concatenate([children_pointers, archive.pointers[drawn]])
+            parents = np.concatenate([parents, np.zeros(from_archive, dtype=parents.dtype)])
         changed = crossover(rng, children, crossover_rate)
         changed |= mutate(rng, children, children_pointers, mutation_rate, p.mutation_weights, problem.sim.language,
                           p.command_distribution)
+        if from_archive:
+            changed[offspring - from_archive :] = True
         sources += [kept, parents]
         commands += [state.commands[kept], children]
         pointers += [state.pointers[kept], children_pointers]
@@ -229,7 +259,7 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         # unvaried copies keep their parent's value, and so does a varied genome that runs the
         # same commands as one of the last generation (a change in dead code) or as another new
         # one: only one genome per new behaviour is evaluated.
-        fitness, reading_driven = state.fitness[source], state.reading_driven[source]
+        fitness, reading_driven, cells = state.fitness[source], state.reading_driven[source], state.cells[source]
         evaluated = 0
         old_keys = problem.population_keys(state)
         keys = [old_keys[i] for i in source.tolist()]
@@ -255,16 +285,17 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
                 targets.append(i)
                 slots.append(slot)
             fitness[copies], reading_driven[copies] = state.fitness[originals], state.reading_driven[originals]
+            cells[copies] = state.cells[originals]
             if first:
-                scores, shares = problem.fitness(all_commands[first], all_pointers[first], g, shaped)
-                fitness[targets], reading_driven[targets] = scores[slots], shares[slots]
+                scores, shares, first_cells = problem.fitness(all_commands[first], all_pointers[first], g, shaped)
+                fitness[targets], reading_driven[targets], cells[targets] = scores[slots], shares[slots], first_cells[slots]
                 evaluated = len(first)
-        migrate(p, g, all_commands, all_pointers, [fitness, reading_driven], keys)
+        migrate(p, g, all_commands, all_pointers, [fitness, reading_driven, cells], keys)
         problem._keys = (g, keys)
     else:
-        fitness, reading_driven = problem.fitness(all_commands, all_pointers, g, shaped)
+        fitness, reading_driven, cells = problem.fitness(all_commands, all_pointers, g, shaped)
         evaluated = len(fitness)
-        migrate(p, g, all_commands, all_pointers, [fitness, reading_driven], None)
+        migrate(p, g, all_commands, all_pointers, [fitness, reading_driven, cells], None)
 
     best, best_fitness, extra = problem.champion(all_commands, all_pointers, fitness, shaped)
     evaluated += extra
@@ -278,6 +309,7 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         stagnation=0 if improved else state.stagnation + 1,
         evaluations=state.evaluations + evaluated, reading_driven=reading_driven,
         shaping_ended=state.shaping_ended,
+        **_archive_fields(p, state.archive, all_commands, all_pointers, fitness, cells),
     )
     if shaped and shaping_ends(p, new):
         new = end_shaping(problem, new)
@@ -306,7 +338,7 @@ def end_shaping(problem: Problem, state: GAState) -> GAState:
     for i, key in enumerate(keys):
         first.setdefault(key, i)
     rows = np.array(list(first.values()))
-    scores, _ = problem.fitness(state.commands[rows], state.pointers[rows], state.generation, shaped=False)
+    scores, _, _ = problem.fitness(state.commands[rows], state.pointers[rows], state.generation, shaped=False)
     by_key = dict(zip(first, scores, strict=True))
     fitness = np.array([by_key[key] for key in keys])
     best, best_fitness, extra = problem.champion(state.commands, state.pointers, fitness, shaped=False)
@@ -316,9 +348,17 @@ def end_shaping(problem: Problem, state: GAState) -> GAState:
         best_commands, best_pointers = state.commands[best].copy(), state.pointers[best].copy()
     else:
         best_commands, best_pointers, best_fitness = state.best_commands, state.best_pointers, previous
+    archive, rescored = state.archive, 0
+    if archive is not None:  # its members were chosen by the shaped reward: re-score them by the model's
+        filled = archive.filled
+        batch = GenomeBatch.uniform(archive.commands[filled], archive.pointers[filled])
+        archive_fitness = archive.fitness.copy()
+        archive_fitness[filled] = evaluate(batch, problem.fixed_trials(), problem.sim, problem.threads).fitness
+        archive, rescored = Archive(archive.commands, archive.pointers, archive_fitness), len(filled)
     return replace(state, fitness=fitness, best_commands=best_commands, best_pointers=best_pointers,
                    best_fitness=best_fitness, best_generation=state.generation, stagnation=0, shaping_ended=True,
-                   evaluations=state.evaluations + len(rows) + extra + 1)
+                   evaluations=state.evaluations + len(rows) + extra + 1 + rescored,
+                   **_archive_fields(problem.params, archive, None, None, None, None))
 
 
 def stop_reason(params: GAParams, state: GAState) -> str | None:

@@ -69,6 +69,11 @@ class GAParams:
     # under it, stagnation counted afresh (None: shaped to the end). The shaped reward helps the
     # search towards the goal, but its best program is not the model's (docs/evolution.md).
     shaping_patience: int | None = field(default=None, metadata=added_later(None))
+    # Quality diversity: keep an archive of the best genome seen in each cell of a grid of generic
+    # behaviour descriptors (evolve.archive: readings per trial, share of the distance moved by a
+    # reading, trials ended by a STOP); this share of each generation's offspring descends from
+    # archive members drawn uniformly among the filled cells, the rest from tournaments (0: no archive).
+    archive_share: float = field(default=0.0, metadata=added_later(0.0))
     # Islands: the population splits into this many equal demes, each with its own elite,
     # tournaments, crossover and mutation; every migration_interval generations the
     # `migrants` best of each island replace the worst of the next one (a ring). Separate
@@ -91,7 +96,7 @@ class GAParams:
         if self.tournament_size < 1:
             raise ValueError(f"tournament_size must be at least 1, got {self.tournament_size}")
         for name in ("mutation_rate", "crossover_rate", "max_mutation_rate", "max_crossover_rate",
-                     "initial_nop_share", "eva3_share"):
+                     "initial_nop_share", "eva3_share", "archive_share"):
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise ValueError(f"{name} must be a probability in [0, 1], got {value}")

@@ -41,23 +41,42 @@ class GAState:
     # Whether the shaped training reward has given way to the model's (GAParams.shaping_patience);
     # a checkpoint written before it existed reads back as False: shaping on, as it always was.
     shaping_ended: bool = False
+    # (population,) each individual's cell of the behaviour grid (evolve.archive), and the archive:
+    # the best genome found in each cell. None when the GA keeps no archive (archive_share 0).
+    cells: np.ndarray | None = None
+    archive_commands: np.ndarray | None = None
+    archive_pointers: np.ndarray | None = None
+    archive_fitness: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.reading_driven is None:
             object.__setattr__(self, "reading_driven", np.zeros(len(self.fitness)))
+        if self.cells is None:  # a checkpoint from before the archive: cells unknown (no archive used them)
+            object.__setattr__(self, "cells", np.zeros(len(self.fitness), dtype=np.int64))
 
     @property
     def best_genome(self) -> Genome:
         return Genome(self.best_commands, self.best_pointers)
 
-    _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers", "reading_driven")
-    _OPTIONAL = ("reading_driven",)
+    @property
+    def archive(self):
+        from .archive import Archive
+
+        if self.archive_fitness is None:
+            return None
+        return Archive(self.archive_commands, self.archive_pointers, self.archive_fitness)
+
+    _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers", "reading_driven", "cells",
+               "archive_commands", "archive_pointers", "archive_fitness")
+    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness")
 
     def to_bytes(self) -> bytes:
         """Self-describing bytes: a JSON header, then the zlib-compressed arrays."""
         arrays = {}
         payload = bytearray()
         for name in self._ARRAYS:
+            if getattr(self, name) is None:  # an optional array the run does not keep
+                continue
             array = np.ascontiguousarray(getattr(self, name))
             dtype = "<i8" if array.dtype.kind == "i" else "<f8"
             data = array.astype(dtype).tobytes()
