@@ -474,3 +474,19 @@ def test_an_experiment_of_too_many_runs_is_refused_naming_the_file():
     with pytest.raises(ConfigError, match=r"budget.toml: training_pairs: .* noise table"):
         parse_experiment("[experiment]\nnoise = [0.0]\ndistances = ['1-4']\n[sim]\nstep_budget = 10000000\n",
                          "budget.toml", "budget")
+
+
+def test_warm_ups_compile_each_part_and_come_before_any_run():
+    import math
+
+    from monitorgp.experiment.runner import warm_up, warm_up_tasks
+    from monitorgp.yardsticks import study
+
+    tasks = warm_up_tasks()
+    assert [t.args for t in tasks] == [("evaluator",), ("variation",)]
+    assert all(math.isinf(t.distance) for t in tasks)  # queued before the longest run
+    for task in tasks:
+        task.fn(*task.args)
+    study.warm_up()
+    with pytest.raises(ValueError, match="unknown part"):
+        warm_up("kernel")

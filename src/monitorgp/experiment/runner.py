@@ -77,6 +77,46 @@ class SideTask:
     distance: float
 
 
+def warm_up(part: str) -> None:
+    """Compile (or load from numba's cache) one part of the compiled code, on tiny inputs.
+
+    On a fresh install every worker would otherwise compile everything it meets, all at the same
+    time; given first, one worker compiles the evaluator while another compiles the variation
+    operators (and, with yardsticks, the Bayes policy), each writes numba's cache, and each
+    loads the other's part from it. With a warm cache a part takes a fraction of a second.
+    """
+    import numpy as np
+
+    from ..evolve.operators import crossover, mutate
+    from ..evolve.params import CALIBRATED
+    from ..language import DEFAULT_LANGUAGE, behaviour_keys, random_batch
+    from ..sim import Condition, evaluate, trace
+
+    batch = random_batch(np.random.default_rng(0), 2, 5)
+    if part == "evaluator":
+        trials = Condition(0.5, (1.0, 2.0)).trials(0, 1)
+        evaluate(batch, trials, threads=1)
+        trace(batch.genome(0), trials)
+    elif part == "variation":
+        rng = np.random.default_rng(0)
+        commands, pointers = batch.commands.copy(), batch.pointers.copy()
+        crossover(rng, commands, 1.0)
+        mutate(rng, commands, pointers, 1.0, CALIBRATED.mutation_weights, DEFAULT_LANGUAGE,
+               CALIBRATED.command_distribution)
+        behaviour_keys(batch)
+    else:
+        raise ValueError(f"unknown part {part!r}")
+
+
+def warm_up_tasks(parts: tuple[str, ...] = ("evaluator", "variation")) -> list[SideTask]:
+    """Warm-ups as side tasks queued before everything else (see :func:`warm_up`)."""
+    return [SideTask(warm_up, (part,), _ignore, float("inf")) for part in parts]
+
+
+def _ignore(_result: Any) -> None:
+    pass
+
+
 @dataclass
 class Progress:
     """What the runner reports after each chunk: counts, per-cell bests, timing."""
@@ -141,6 +181,8 @@ def run_experiment(
     # Longest first: runs on long paths take the longest (long programs, many MOVEs), and a long run
     # started last would leave the other workers idle at the end. Results do not depend on order.
     sides = side_tasks(experiment_id) if side_tasks is not None else []
+    if queue and executor.workers > 1:
+        sides = warm_up_tasks() + sides
     order = sorted([((-s.spec.condition.distance[1], 0, s.cell, s.replicate), s) for s in queue]
                    + [((-t.distance, 1, i, 0), t) for i, t in enumerate(sides)], key=lambda item: item[0])
     queue = deque(item for _, item in order)

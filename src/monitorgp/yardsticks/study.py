@@ -19,7 +19,7 @@ import numpy as np
 from ..config import to_dict
 from ..experiment import Experiment, SideTask, Store
 from ..experiment.design import Cell
-from ..sim import TEST_STREAM
+from ..sim import TEST_STREAM, Condition
 from . import SIMULATION_STREAM, CellYardsticks, cell_yardsticks
 from .optimum import BASELINES_VERSION, definition_params
 
@@ -107,14 +107,31 @@ def compute(store: Store, experiment_id: int, experiment: Experiment, executor,
     return done
 
 
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the Bayes policy's code on a tiny condition
+    (experiment.runner.warm_up: one worker compiles it while another compiles the evaluator)."""
+    from ..sim import DEFAULT_PARAMS
+    from .bayes import BayesPolicy, bounds
+
+    condition = Condition(0.5, (0.3, 0.5))
+    trials = condition.trials(0, 2, DEFAULT_PARAMS, stream=SIMULATION_STREAM)
+    bounds(condition.distance, trials, DEFAULT_PARAMS, BayesPolicy(0.5, condition.distance, DEFAULT_PARAMS), nodes=4)
+
+
 def side_tasks(store: Store, experiment: Experiment) -> Callable[[int], list[SideTask]]:
     """For run_experiment: the yardsticks still missing, as work beside the runs (``reproduce``
-    computes them while the grid runs, so no worker idles at its end)."""
+    computes them while the grid runs, so no worker idles at its end), after a warm-up of their
+    compiled code."""
 
     def tasks(experiment_id: int) -> list[SideTask]:
         _, definitions = _missing(store, experiment_id, experiment, None)
-        return [SideTask(yardstick_task, (definition,), partial(_save, store, experiment_id, index, definition),
+        work = [SideTask(yardstick_task, (definition,), partial(_save, store, experiment_id, index, definition),
                          cell.condition.distance[1])
                 for index, (cell, definition) in sorted(definitions.items())]
+        return [SideTask(warm_up, (), _ignore, float("inf"))] + work if work else []
 
     return tasks
+
+
+def _ignore(_result: Any) -> None:
+    pass
