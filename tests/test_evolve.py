@@ -689,3 +689,33 @@ def test_a_run_with_an_archive_keeps_it_exact_and_resumes():
     plain = evolve(CONDITION, 4, replace(ARCHIVED, archive_share=0.0))
     assert plain.state.archive is None
     assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in whole.logbook]
+
+
+def test_a_shaped_tail_keeps_the_models_reward_near_the_goal_and_a_flatter_one_far_from_it():
+    params = replace(CALIBRATED, population=40, max_generations=5, training_pairs=15, training_tail_weight=0.5)
+    result = evolve(CONDITION, 5, params)
+    problem = Problem(CONDITION, 5, params)
+    state = result.state
+    model = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.sim)
+    d = model.measure("final_distance")
+    sim = problem.sim
+    closeness = np.maximum(np.exp(-d), 0.5 * np.exp(-d / 3.0))
+    expected = (sim.base_reward + sim.closeness_reward * closeness - model.measure("energy")
+                - sim.hit_penalty * model.measure("hits")).mean(axis=1)
+    assert np.allclose(state.fitness, expected, rtol=0, atol=1e-9)
+    # Near the goal the training reward is the model's; far from it, more.
+    from monitorgp.language import parse_program
+
+    pr = parse_program("MAIN:\n  SETCOURSEGOAL\n  LOOP 10 TIMES\n  MONITOR EVA 3\n  IF EVA 3 <= 0.3 THEN STOP\n"
+                       "  LOOP EVA 3 TIMES\n  LOOP 5 TIMES\n  MOVE\n")
+    trials = Condition(0.0, (2.0, 10.0)).trials(1, 20)
+    batch = GenomeBatch.from_genomes([pr, parse_program("MAIN:\n  NOP\n")])
+    shaped, result = problem.score(batch, trials, shaped=True)
+    d = result.measure("final_distance")
+    assert (d[0] < 1.0).all() and (d[1] > 2.0).all()
+    assert shaped[0] == pytest.approx(result.fitness[0], abs=1e-9)  # the model's reward: PR ends within 1
+    assert shaped[1] > result.fitness[1] + 1  # far away: the tail pays more
+    unshaped, _ = problem.score(batch, trials, shaped=False)
+    assert np.array_equal(unshaped, result.fitness)
+    with pytest.raises(ValueError):
+        replace(params, training_tail_weight=1.5)

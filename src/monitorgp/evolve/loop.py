@@ -76,17 +76,32 @@ class Problem:
         return self.sim_of(shaped=True)
 
     def sim_of(self, shaped: bool) -> SimParams:
-        """The model as training sees it while shaping lasts (``shaped``) or after it ended."""
+        """The model as training sees it while shaping lasts (``shaped``) or after it ended.
+        With a shaped tail the evaluator runs the model itself and :meth:`score` reshapes."""
         scale = self.params.training_closeness_scale
-        return self.sim if scale is None or not shaped else replace(self.sim, closeness_scale=scale)
+        if scale is None or not shaped or self.params.training_tail_weight > 0:
+            return self.sim
+        return replace(self.sim, closeness_scale=scale)
+
+    def score(self, batch: GenomeBatch, trials: Trials, shaped: bool):
+        """(training fitness, evaluation) of each genome of ``batch`` on ``trials``."""
+        result = evaluate(batch, trials, self.sim_of(shaped), self.threads)
+        weight, scale = self.params.training_tail_weight, self.params.training_closeness_scale
+        if not shaped or weight == 0 or scale is None:
+            return result.fitness, result
+        sim = self.sim
+        distance = result.measure("final_distance")
+        closeness = np.maximum(np.exp(-distance / sim.closeness_scale), weight * np.exp(-distance / scale))
+        trial = (sim.base_reward + sim.closeness_reward * closeness - result.measure("energy")
+                 - sim.hit_penalty * result.measure("hits"))
+        return trial.mean(axis=1), result
 
     def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int,
                 shaped: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(training fitness, share of trials moved by a reading, behaviour cell) of each genome:
         see GAState.reading_driven and evolve.archive."""
-        batch = GenomeBatch.uniform(commands, pointers)
-        result = evaluate(batch, self.training_trials(generation), self.sim_of(shaped), self.threads)
-        return result.fitness, (result.measure("pr_distance") > 0).mean(axis=1), behaviour_cells(result.measures)
+        fitness, result = self.score(GenomeBatch.uniform(commands, pointers), self.training_trials(generation), shaped)
+        return fitness, (result.measure("pr_distance") > 0).mean(axis=1), behaviour_cells(result.measures)
 
     def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray,
                  shaped: bool = True) -> tuple[int, float, int]:
@@ -101,8 +116,7 @@ class Problem:
             best = int(np.argmax(fitness))
             return best, float(fitness[best]), 0
         pool = np.argsort(-fitness, kind="stable")[:CHAMPION_POOL]
-        batch = GenomeBatch.uniform(commands[pool], pointers[pool])
-        fixed = evaluate(batch, self.fixed_trials(), self.sim_of(shaped), self.threads).fitness
+        fixed, _ = self.score(GenomeBatch.uniform(commands[pool], pointers[pool]), self.fixed_trials(), shaped)
         best = int(np.argmax(fixed))
         return int(pool[best]), float(fixed[best]), len(pool)
 

@@ -61,6 +61,12 @@ class GAParams:
     # Search shaping: the closeness scale of the *training* fitness (None: the model's; paper-literal).
     # Retests, reports and yardsticks always use the model's fitness.
     training_closeness_scale: float | None = 3.0
+    # A shaped tail instead of a flatter reward everywhere: with a weight a > 0 the training
+    # closeness is the model's near the goal and flatter far from it,
+    # closeness · max(exp(−d/model scale), a · exp(−d/training_closeness_scale)), so a path that
+    # ends far away still earns something (what shaping is for) while the trade between the last
+    # steps and their energy stays the model's (0: the flatter reward everywhere, as before).
+    training_tail_weight: float = field(default=0.0, metadata=added_later(0.0))
     # At the end, pick the run's result among its final elite by fitness on this many pairs of
     # its training stream (0: the best by training fitness, as in the paper).
     final_selection_pairs: int = 300
@@ -119,6 +125,8 @@ class GAParams:
         for name in ("training_pairs", "test_pairs", "final_selection_pairs"):
             if getattr(self, name) > MAX_PAIRS:
                 raise ValueError(f"{name} must be at most {MAX_PAIRS}, got {getattr(self, name)}")
+        if not 0 <= self.training_tail_weight <= 1:
+            raise ValueError(f"training_tail_weight must be in [0, 1], got {self.training_tail_weight}")
         if self.shaping_patience is not None and self.shaping_patience < 1:
             raise ValueError(f"shaping_patience must be at least 1 (or unset), got {self.shaping_patience}")
         if self.islands < 1 or self.population % self.islands:
