@@ -14,7 +14,7 @@ from typing import Any
 from ..config import to_dict
 from ..evolve import CALIBRATED, GAParams, GAState, LogRow, RunResult, evolve
 from ..language import Genome, format_program
-from ..sim import DEFAULT_PARAMS, TEST_STREAM, Condition, SimParams, trace
+from ..sim import DEFAULT_PARAMS, TEST_STREAM, Condition, SimParams, outcomes
 from ..sim.world import check_table_size
 from .store import RunRecord, Store
 
@@ -66,7 +66,8 @@ def retest(spec: RunSpec, genome: Genome) -> list[dict[str, Any]]:
     """Per-trial results of ``genome`` on the condition's test pairs."""
     trials = spec.condition.trials(spec.test_seed, spec.params.test_pairs, spec.sim, stream=TEST_STREAM)
     out = []
-    for t in trace(genome, trials, spec.sim):
+    # The measures only: outcomes() gives trace()'s measures without recording every command.
+    for t in outcomes(genome, trials, spec.sim, threads=1):
         item = {"start_distance": t.start_distance}
         item.update(t.measures)
         out.append(item)
