@@ -719,3 +719,21 @@ def test_a_shaped_tail_keeps_the_models_reward_near_the_goal_and_a_flatter_one_f
     assert np.array_equal(unshaped, result.fitness)
     with pytest.raises(ValueError):
         replace(params, training_tail_weight=1.5)
+
+
+def test_the_calibrated_search_finds_a_reading_strategy_better_than_any_blind_approach():
+    """A learning test outside the paper's grid (w = 0, 3–7): with a small budget the calibrated GA
+    must end with a program that reads on most test trials and beats the best blind approach
+    tuned on the same training pairs. It fails if the search regresses to blind approaches."""
+    from monitorgp.yardsticks.baselines import tune
+
+    condition = Condition(0.0, (3.0, 7.0))
+    params = replace(CALIBRATED, population=300, max_generations=120, training_pairs=30, final_selection_pairs=60)
+    results = [evolve(condition, seed, params, threads=2) for seed in (1, 2)]
+    best = max(results, key=lambda r: r.best_fitness)
+    test = condition.trials(0, 30, stream=TEST_STREAM)
+    train = condition.trials(1, 60)
+    blind = tune("blind", train, test, distance=condition.distance)
+    evolved = evaluate(best.best_genome, test)
+    assert (evolved.measure("readings")[0] >= 1).mean() >= 0.8, format_program(best.best_genome)
+    assert evolved.fitness[0] >= blind.test_fitness + 50, (format_program(best.best_genome), blind.test_fitness)

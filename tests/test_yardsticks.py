@@ -327,3 +327,20 @@ def test_yardsticks_beside_the_runs_change_no_run_and_equal_those_computed_after
     for cell in together:
         assert {k: v for k, v in together[cell].items() if k != "seconds"} == \
                {k: v for k, v in separately[cell].items() if k != "seconds"}
+
+
+def test_yardsticks_tune_only_programs_a_genome_can_express():
+    from monitorgp.experiment import load_preset
+    from monitorgp.yardsticks.study import yardstick_definition
+
+    condition = Condition(1.0, (15.0, 18.0))
+    train, test = condition.trials(3, 20), condition.trials(4, 10, stream=TEST_STREAM)
+    free = tune("blind-then-PR", train, test, distance=condition.distance)
+    limited = tune("blind-then-PR", train, test, distance=condition.distance, max_commands=30)
+    assert len(parse_program(free.program).commands) > 30  # the best of every length needs a long approach
+    assert len(parse_program(limited.program).commands) <= 30
+    assert limited.candidates < free.candidates and limited.train_fitness <= free.train_fitness
+    assert tune("beside-then-PR", train, test, distance=condition.distance, max_commands=30) is None  # none fits
+    experiment = load_preset("quick")
+    definition = yardstick_definition(experiment, experiment.cells()[0])
+    assert definition["max_commands"] == experiment.ga.genome_length == 30

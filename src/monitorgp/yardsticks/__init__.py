@@ -37,6 +37,8 @@ class CellYardsticks:
     test_pairs: int
     seconds: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+    # Baselines limited to programs a genome of this many commands can express (None: any length).
+    max_commands: int | None = None
 
     @property
     def best_baseline(self) -> TunedBaseline:
@@ -77,11 +79,13 @@ def cell_yardsticks(
     params: SimParams = DEFAULT_PARAMS,
     simulated: Trials | None = None,
     threads: int | None = None,
+    max_commands: int | None = None,
 ) -> CellYardsticks:
-    """Every yardstick of one condition; ``simulated`` trials estimate the Bayes policy's value."""
+    """Every yardstick of one condition; ``simulated`` trials estimate the Bayes policy's value;
+    with ``max_commands`` the baselines are only programs that fit in a genome that long."""
     started = time.perf_counter()
     nothing = float(evaluate(strategies.load("nothing"), test, params, threads).fitness[0])
-    baselines = tune_all(train, test, params, condition.distance, threads)
+    baselines = tune_all(train, test, params, condition.distance, threads, max_commands)
     policy = BayesPolicy(condition.noise, condition.distance, params)
     bayes = run_bayes(test, condition.distance, params, policy)
     if simulated is None:
@@ -91,7 +95,7 @@ def cell_yardsticks(
         noise=condition.noise, distance=condition.distance, nothing=nothing, baselines=baselines,
         bayes=bayes.test_fitness, bayes_readings=bayes.readings, bounds=bound,
         clairvoyant=float(trial_bounds(test, params).mean()), train_pairs=len(train), test_pairs=len(test),
-        seconds=time.perf_counter() - started,
+        seconds=time.perf_counter() - started, max_commands=max_commands,
     )
 
 

@@ -239,14 +239,24 @@ class TunedBaseline:
 
 
 def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_PARAMS,
-         distance: tuple[float, float] | None = None, threads: int | None = None) -> TunedBaseline | None:
-    """The best program of ``family`` on ``train``, scored on ``test`` (None: an empty grid)."""
+         distance: tuple[float, float] | None = None, threads: int | None = None,
+         max_commands: int | None = None) -> TunedBaseline | None:
+    """The best program of ``family`` on ``train``, scored on ``test`` (None: an empty grid).
+
+    With ``max_commands`` only programs of at most that many commands compete: a GA genome of
+    that length can express them. (A blind approach written out as MOVEs before a reading takes
+    one command a step, since a loop runs to the end of its segment: most long-path variants of
+    the families with a blind start do not fit in 30 commands.)
+    """
     if distance is None:
         distance = (float(train.pairs.start_distance.min()), float(train.pairs.start_distance.max()))
     grid = family_grid(family, distance, params)
+    genomes = [parse_program(c.text, source=f"{family} baseline", language=params.language) for c in grid]
+    if max_commands is not None:
+        fits = [i for i, g in enumerate(genomes) if len(g.commands) <= max_commands]
+        grid, genomes = [grid[i] for i in fits], [genomes[i] for i in fits]
     if not grid:
         return None
-    genomes = [parse_program(c.text, source=f"{family} baseline", language=params.language) for c in grid]
     fitness = mean_fitness(GenomeBatch.from_genomes(genomes), train, params, threads)
     best = int(np.argmax(fitness))  # argmax: ties go to the first in grid order
     test_fitness = float(evaluate(genomes[best], test, params, threads).fitness[0])
@@ -255,10 +265,11 @@ def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_P
 
 
 def tune_all(train: Trials, test: Trials, params: SimParams = DEFAULT_PARAMS,
-             distance: tuple[float, float] | None = None, threads: int | None = None) -> list[TunedBaseline]:
+             distance: tuple[float, float] | None = None, threads: int | None = None,
+             max_commands: int | None = None) -> list[TunedBaseline]:
     out = []
     for family in FAMILIES:
-        tuned = tune(family, train, test, params, distance, threads)
+        tuned = tune(family, train, test, params, distance, threads, max_commands)
         if tuned is not None:
             out.append(tuned)
     return out

@@ -43,6 +43,8 @@ def yardstick_definition(experiment: Experiment, cell: Cell) -> dict[str, Any]:
         "test_pairs": experiment.ga.test_pairs,
         "simulated_pairs": SIMULATED_PAIRS,
         "baselines_version": BASELINES_VERSION,
+        # The yardsticks of an experiment are what its genomes can express.
+        "max_commands": experiment.ga.genome_length,
     }
 
 
@@ -52,7 +54,8 @@ def yardstick_task(definition: dict[str, Any]) -> dict:
     train = condition.trials(definition["train_seed"], definition["train_pairs"], sim)
     test = condition.trials(definition["test_seed"], definition["test_pairs"], sim, stream=TEST_STREAM)
     simulated = condition.trials(definition["test_seed"], definition["simulated_pairs"], sim, stream=SIMULATION_STREAM)
-    return cell_yardsticks(condition, train, test, sim, simulated, threads=1).as_dict()
+    return cell_yardsticks(condition, train, test, sim, simulated, threads=1,
+                           max_commands=definition.get("max_commands")).as_dict()
 
 
 def _missing(store: Store, experiment_id: int, experiment: Experiment,
