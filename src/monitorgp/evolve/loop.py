@@ -192,7 +192,8 @@ def breed(problem: Problem, state: GAState,
     """(sources, offspring commands, offspring pointers, varied) of the next generation, island by island.
 
     The next population is, island after island, that island's survivors then its offspring:
-    tournament winners of the island, crossed over among themselves and mutated. ``sources``
+    tournament winners of the island (and, with an archive, copies of archive members drawn
+    after them), crossed over among themselves and mutated. ``sources``
     gives, for each member of the next population, the index in ``state`` it was copied from
     (before variation); ``varied`` which offspring crossover or mutation changed.
     """
