@@ -13,12 +13,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from ..experiment import Experiment, Store, StoreError
 from ..language import parse_program
 from ..sim import TEST_STREAM, trace
 from . import figures, paper
+from .margin import share_of_margin
 from .stats import Anova, Hypothesis, hypotheses, two_way_anova
 from .strategy import FAMILIES as STRATEGY_FAMILIES
 from .strategy import StrategyReading, read_strategy
@@ -219,7 +221,7 @@ FAMILY_NOTE = ("Every finished run's best program, read on the cell's test pairs
 
 
 YARDSTICK_HEADER = ["cell", "nothing", "best baseline", "evolved", "Bayes policy", "Bayes gap ≤", "clairvoyant",
-                    "evolved share"]
+                    "evolved share", "margin: best run", "margin: median run", "train − test"]
 
 
 def _yardstick_rows(study: StudyAnalysis) -> list[list[str]]:
@@ -230,17 +232,26 @@ def _yardstick_rows(study: StudyAnalysis) -> list[list[str]]:
             continue
         best = y.best_baseline
         share = y.share(c.test_fitness) if c.test_fitness is not None else None
+        margin = share_of_margin(c.test_fitness, y) if c.test_fitness is not None else None
+        median = (float(np.median([share_of_margin(t, y) for t in c.test_fitness_runs]))
+                  if c.test_fitness_runs else None)
+        gap = c.train_fitness - c.test_fitness if c.test_fitness is not None and c.train_fitness is not None else None
         rows.append([c.condition.label(), _num(y.nothing), f"{_num(best.test_fitness)} ({best.family})",
                      _num(c.test_fitness), _num(y.bayes), _num(y.bounds.gap, 0), _num(y.clairvoyant),
-                     "–" if share is None else f"{100 * share:.0f}%"])
+                     "–" if share is None else f"{100 * share:.0f}%",
+                     "–" if margin is None else f"{100 * margin:.0f}%",
+                     "–" if median is None else f"{100 * median:.0f}%", _num(gap)])
     return rows
 
 
-YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseline family best on the training pairs "
-                  "of all the cell's runs (tuned by exhaustive search); the evolved program (the cell's best run); "
-                  "the Bayes policy of the one-dimensional reduction, at most 'Bayes gap' below the Bayes-optimal "
-                  "policy (the distance between its simulated value and an information-relaxation bound); and the "
-                  "clairvoyant bound no program can beat. The evolved share is (evolved − nothing) / (Bayes − nothing).")
+YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseline family best on 150 training pairs "
+                  "drawn for the cell (tuned by exhaustive search over the programs a genome can express); the "
+                  "evolved program (the cell's best run); the Bayes policy of the one-dimensional reduction, at most "
+                  "'Bayes gap' below the Bayes-optimal policy (the distance between its simulated value and an "
+                  "information-relaxation bound); and the clairvoyant bound no program can beat. The evolved share "
+                  "is (evolved − nothing) / (Bayes − nothing); the margin shares are (evolved − nothing) / (best "
+                  "baseline − nothing) for the best run and the median over the cell's runs; train − test is the "
+                  "best run's training fitness minus its test fitness.")
 
 
 FAMILY_HEADER = ["cell", "runs", *STRATEGY_FAMILIES]
