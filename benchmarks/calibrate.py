@@ -64,24 +64,36 @@ def grid_arguments(description: str, seeds: int, db: str, noise: str) -> tuple[a
 
 def main() -> None:
     args, experiment = grid_arguments(__doc__.splitlines()[0], 10, "calibration.db", "0.0,0.2,1.0")
+
+    def judged(store: Store, experiment_id: int) -> dict:
+        verdicts = judge(store, experiment_id, experiment)
+        return {"cells": verdict_rows(verdicts),
+                "target_cells_succeeding": sum(v.success for v in verdicts
+                                               if (v.condition.noise, v.condition.distance) in TARGETS)}
+
+    print(json.dumps(run_grid(args, experiment, judged), indent=1))
+
+
+def run_grid(args: argparse.Namespace, experiment, judged, with_yardsticks: bool = False) -> dict:
+    """Run (or resume) the grid into ``args.db``, with the cells' yardsticks if asked (beside the
+    runs), and return the common figures plus ``judged(store, experiment_id)``."""
+    from monitorgp.yardsticks import study
+
     executor = make_executor(args.workers)
     started = time.perf_counter()
     with Store.open(args.db) as store:
         try:
-            experiment_id = run_experiment(store, experiment, executor)
+            sides = study.side_tasks(store, experiment) if with_yardsticks else None
+            experiment_id = run_experiment(store, experiment, executor, side_tasks=sides)
+            if with_yardsticks:
+                study.compute(store, experiment_id, experiment, executor)
         finally:
             executor.close()
         seconds = time.perf_counter() - started
-        verdicts = judge(store, experiment_id, experiment)
+        results = judged(store, experiment_id)
         generations = [r.generations for _, _, r in store.experiment_runs(experiment_id)]
-    print(json.dumps({
-        "setting": args.name, "overrides": args.sets, "seeds": args.seeds,
-        "wall_seconds": round(seconds, 1), "mean_generations": round(sum(generations) / len(generations), 1),
-        "cells": verdict_rows(verdicts),
-        "target_cells_succeeding": sum(v.success for v in verdicts
-                                       if (v.condition.noise, v.condition.distance) in TARGETS),
-    }, indent=1))
-
+    return {"setting": args.name, "overrides": args.sets, "seeds": args.seeds, "wall_seconds": round(seconds, 1),
+            "mean_generations": round(sum(generations) / len(generations), 1), **results}
 
 TARGETS = {(0.2, (2.0, 10.0)), (0.2, (15.0, 18.0)), (1.0, (2.0, 10.0)), (1.0, (15.0, 18.0)), (0.2, (1.0, 4.0)),
            (0.0, (1.0, 4.0))}

@@ -14,32 +14,20 @@ success criterion (monitorgp.analysis.margin).
 from __future__ import annotations
 
 import json
-import time
 
-from calibrate import grid_arguments
+from calibrate import grid_arguments, run_grid
 from monitorgp.analysis.margin import cell_margins, verdict
-from monitorgp.experiment import Store, make_executor, run_experiment
-from monitorgp.yardsticks import study
+from monitorgp.experiment import Store
 
 
 def main() -> None:
     args, experiment = grid_arguments(__doc__.splitlines()[0], 4, "search.db", "0.0,0.2,1.0,3.0,5.0")
-    executor = make_executor(args.workers)
-    started = time.perf_counter()
-    with Store.open(args.db) as store:
-        try:
-            experiment_id = run_experiment(store, experiment, executor, side_tasks=study.side_tasks(store, experiment))
-            study.compute(store, experiment_id, experiment, executor)
-        finally:
-            executor.close()
-        seconds = time.perf_counter() - started
+
+    def judged(store: Store, experiment_id: int) -> dict:
         margins = cell_margins(store, experiment_id, experiment)
-        generations = [r.generations for _, _, r in store.experiment_runs(experiment_id)]
-    print(json.dumps({
-        "setting": args.name, "overrides": args.sets, "seeds": args.seeds,
-        "wall_seconds": round(seconds, 1), "mean_generations": round(sum(generations) / len(generations), 1),
-        "verdict": verdict(margins), "cells": [m.row() for m in margins],
-    }, indent=1))
+        return {"verdict": verdict(margins), "cells": [m.row() for m in margins]}
+
+    print(json.dumps(run_grid(args, experiment, judged, with_yardsticks=True), indent=1))
 
 
 if __name__ == "__main__":
