@@ -41,8 +41,9 @@ class GAState:
     # Whether the shaped training reward has given way to the model's (GAParams.shaping_patience);
     # a checkpoint written before it existed reads back as False: shaping on, as it always was.
     shaping_ended: bool = False
-    # (population,) each individual's cell of the behaviour grid (evolve.archive), and the archive:
-    # the best genome found in each cell. None when the GA keeps no archive (archive_share 0).
+    # (population,) each individual's cell of the behaviour grid (evolve.archive), always kept;
+    # and the archive, the best genome found in each cell: None when the GA keeps none
+    # (archive_share 0).
     cells: np.ndarray | None = None
     archive_commands: np.ndarray | None = None
     archive_pointers: np.ndarray | None = None
