@@ -238,21 +238,20 @@ def migrate(params: GAParams, generation: int, commands: np.ndarray, pointers: n
     if params.islands == 1 or params.migrants == 0 or generation % params.migration_interval:
         return
     size, fitness = params.island_size, values[0]
+    # Every island's emigrants are copied before any arrive, so the order of islands does not matter.
     moves = []
     for island in range(params.islands):
         offset, target = island * size, ((island + 1) % params.islands) * size
         best = offset + np.argsort(-fitness[offset : offset + size], kind="stable")[: params.migrants]
         worst = target + np.argsort(fitness[target : target + size], kind="stable")[: params.migrants]
-        moves.append((best, worst))
-    # Every island's emigrants are chosen before any arrive, so the order of islands does not matter.
-    moves = [(best.copy(), worst, commands[best].copy(), pointers[best].copy(), [v[best].copy() for v in values],
-              None if keys is None else [keys[i] for i in best]) for best, worst in moves]
-    for _best, worst, c, ptr, vals, ks in moves:
-        commands[worst], pointers[worst] = c, ptr
-        for v, new in zip(values, vals, strict=True):
+        moves.append((worst, commands[best].copy(), pointers[best].copy(), [v[best].copy() for v in values],
+                      None if keys is None else [keys[i] for i in best]))
+    for worst, arriving_commands, arriving_pointers, arriving_values, arriving_keys in moves:
+        commands[worst], pointers[worst] = arriving_commands, arriving_pointers
+        for v, new in zip(values, arriving_values, strict=True):
             v[worst] = new
-        if keys is not None:
-            for i, key in zip(worst, ks, strict=True):
+        if arriving_keys is not None:
+            for i, key in zip(worst, arriving_keys, strict=True):
                 keys[i] = key
 
 
