@@ -16,7 +16,6 @@ from .common import (
     MODEL_OPTION,
     NOISE_OPTION,
     PROGRAM_ARGUMENT,
-    UserError,
     app,
     check_noise,
     check_positive,
@@ -24,7 +23,8 @@ from .common import (
     model_params,
     parse_distance,
 )
-from .experiments import DEFAULT_DB, _open_store
+from .store import DEFAULT_DB, open_store
+from .study import write_study_report
 
 #: Trials a strategy is read from (each is traced command by command).
 MAX_ANALYZED_PAIRS = 2_000
@@ -88,25 +88,6 @@ def _finite(value):
     return value
 
 
-def write_study_report(store, name: str | None, out: Path) -> Path:
-    """Analyse an experiment in ``store`` and write its report to ``out``; returns the HTML path."""
-    from ..analysis.report import analyse_study, write_report
-    from ..analysis.summary import select_experiment
-    from ..experiment import StoreError
-
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} exists and is not a directory")
-    try:
-        experiment_id, design = select_experiment(store, name)
-        study = analyse_study(store, experiment_id, design)
-    except StoreError as exc:
-        raise UserError(str(exc)) from None
-    try:
-        return write_report(study, out)["html"]
-    except OSError as exc:
-        raise UserError(f"--out: cannot write to {out} ({exc.strerror or exc})") from None
-
-
 @app.command()
 def report(
     db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
@@ -114,6 +95,6 @@ def report(
     name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
 ) -> None:
     """Write the study report: an HTML page, its figures as PNG and a Markdown summary."""
-    with _open_store(db, create=False, readonly=True) as store:
+    with open_store(db, create=False, readonly=True) as store:
         path = write_study_report(store, name, out)
     typer.echo(f"report written to {path} (figures and summary.md beside it)")

@@ -15,26 +15,17 @@ from rich.text import Text
 
 from ..config import ConfigError
 from .common import UserError, app, check_positive
-
-DEFAULT_DB = Path("results.db")
-
-
-def _open_store(db: Path, create: bool = True, readonly: bool = False):
-    from ..experiment import Store, StoreError
-
-    try:
-        return Store.open(db, create=create, readonly=readonly)
-    except StoreError as exc:
-        raise UserError(str(exc)) from None
-
-
-def _resolve_experiment(spec: str, model: str | None = None):
-    from ..experiment import resolve
-
-    try:
-        return resolve(spec, model)
-    except ConfigError as exc:
-        raise UserError(str(exc)) from None
+from .store import (
+    CHECKPOINT_OPTION,
+    DEFAULT_DB,
+    EXPERIMENT_MODEL_OPTION,
+    LISTEN_OPTION,
+    SCHEDULER_OPTION,
+    WORKERS_OPTION,
+    open_store,
+    resolve_experiment,
+)
+from .study import compute_yardsticks, write_study_report
 
 
 def _clock(seconds: float | None) -> str:
@@ -129,7 +120,7 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
     if workers is not None:
         check_positive("--workers", workers)
     check_positive("--checkpoint-every", checkpoint_every)
-    experiment = _resolve_experiment(spec, model)
+    experiment = resolve_experiment(spec, model)
     try:
         Store.check(db)  # refuse a bad store before starting workers; writes nothing
     except StoreError as exc:
@@ -139,7 +130,7 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
     except ExecutorError as exc:
         raise UserError(str(exc)) from None
     try:
-        store = _open_store(db)
+        store = open_store(db)
     except UserError:
         executor.close()
         raise
@@ -160,24 +151,16 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
     return store, experiment_id, experiment
 
 
-_WORKERS = typer.Option(None, "--workers", "-j", help="Local worker processes (default: all cores).")
-_SCHEDULER = typer.Option(None, "--scheduler",
-                          help="Dask scheduler address tcp://HOST:PORT, or 'local' to start a LocalCluster.")
-_LISTEN = typer.Option("127.0.0.1", "--listen", help="Interface a LocalCluster's scheduler listens on.")
-_CHECKPOINT = typer.Option(10, "--checkpoint-every", help="Generations between checkpoints.")
-_EXPERIMENT_MODEL = typer.Option(None, "--model", help="Named model (default, small-obstacle): replaces the experiment file's model.")
-
-
 @app.command()
 def experiment(
     spec: str = typer.Argument(..., help="A preset (paper, quick) or an experiment file (.toml)."),
     db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
-    workers: int | None = _WORKERS,
-    scheduler: str | None = _SCHEDULER,
-    listen: str = _LISTEN,
-    checkpoint_every: int = _CHECKPOINT,
+    workers: int | None = WORKERS_OPTION,
+    scheduler: str | None = SCHEDULER_OPTION,
+    listen: str = LISTEN_OPTION,
+    checkpoint_every: int = CHECKPOINT_OPTION,
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No live display."),
-    model: str | None = _EXPERIMENT_MODEL,
+    model: str | None = EXPERIMENT_MODEL_OPTION,
 ) -> None:
     """Run every (cell, seed) of an experiment; resumes, skipping finished runs."""
     from ..analysis.summary import summarize
@@ -193,16 +176,14 @@ def reproduce(
     quick: bool = typer.Option(False, "--quick", help="The small 'quick' preset instead of 'paper'."),
     db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
     out: Path = typer.Option(Path("report"), "--out", help="Directory for the report."),
-    workers: int | None = _WORKERS,
-    scheduler: str | None = _SCHEDULER,
-    listen: str = _LISTEN,
-    checkpoint_every: int = _CHECKPOINT,
-    model: str | None = _EXPERIMENT_MODEL,
+    workers: int | None = WORKERS_OPTION,
+    scheduler: str | None = SCHEDULER_OPTION,
+    listen: str = LISTEN_OPTION,
+    checkpoint_every: int = CHECKPOINT_OPTION,
+    model: str | None = EXPERIMENT_MODEL_OPTION,
 ) -> None:
     """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report."""
     from ..analysis.summary import summarize
-    from .analysis import write_study_report
-    from .yardsticks import compute_yardsticks
 
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} exists and is not a directory")
@@ -226,7 +207,7 @@ def status(
     from ..experiment import StoreError, experiment_from_definition
 
     console = Console(highlight=False)
-    with _open_store(db, create=False, readonly=True) as store:
+    with open_store(db, create=False, readonly=True) as store:
         found = store.experiments()
         if name is not None:
             found = [e for e in found if e["name"] == name]
@@ -272,7 +253,7 @@ def export(
         raise UserError(f"--format: expected csv or parquet, got {fmt!r}")
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} exists and is not a directory")
-    with _open_store(db, create=False, readonly=True) as store:
+    with open_store(db, create=False, readonly=True) as store:
         try:
             written = export_tables(store, out, fmt)
         except OSError as exc:

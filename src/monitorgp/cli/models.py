@@ -11,7 +11,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from ..config import ConfigError
 from .common import JSON_OPTION, MAX_TEST_PAIRS, MAX_TRAINING_PAIRS, UserError, app, check_positive
-from .experiments import _SCHEDULER, _WORKERS, DEFAULT_DB, _open_store
+from .store import DEFAULT_DB, SCHEDULER_OPTION, WORKERS_OPTION, open_store
 
 
 @app.command("model-select")
@@ -25,8 +25,8 @@ def model_select(
     pairs: int = typer.Option(150, "--pairs", "-n", help="Training pairs each family is tuned on, per cell."),
     test_pairs: int = typer.Option(300, "--test-pairs", help="Test pairs the winners are scored on."),
     seed: int = typer.Option(1993, "--seed", "-s", help="Seed of every cell's training and test pairs."),
-    workers: int | None = _WORKERS,
-    scheduler: str | None = _SCHEDULER,
+    workers: int | None = WORKERS_OPTION,
+    scheduler: str | None = SCHEDULER_OPTION,
     bayes: bool = typer.Option(True, "--bayes/--no-bayes",
                                help="Also score the Bayes policy under the chosen model and name the families that beat it."),
     as_json: bool = JSON_OPTION,
@@ -55,7 +55,7 @@ def model_select(
                         TimeElapsedColumn(), console=console, disable=as_json or not console.is_terminal)
     task = progress.add_task("cells", total=None)
     try:
-        with _open_store(db) as store, progress:
+        with open_store(db) as store, progress:
             selection = ms.select(store, executor, chosen, seed, pairs, test_pairs,
                                   on_cell=lambda done, total: progress.update(task, completed=done, total=total))
             comparisons = (ms.compare_with_bayes(store, executor, selection.chosen.candidate, seed, pairs, test_pairs)

@@ -16,14 +16,14 @@ from .common import (
     MAX_TRAINING_PAIRS,
     MODEL_OPTION,
     NOISE_OPTION,
-    UserError,
     app,
     check_noise,
     check_positive,
     model_params,
     parse_distance,
 )
-from .experiments import _SCHEDULER, _WORKERS, DEFAULT_DB, _open_store
+from .store import DEFAULT_DB, SCHEDULER_OPTION, WORKERS_OPTION, open_store
+from .study import compute_yardsticks
 
 
 @app.command()
@@ -77,46 +77,11 @@ def baselines(
 def yardsticks(
     db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
     name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
-    workers: int | None = _WORKERS,
-    scheduler: str | None = _SCHEDULER,
+    workers: int | None = WORKERS_OPTION,
+    scheduler: str | None = SCHEDULER_OPTION,
 ) -> None:
     """Compute and store every cell's yardsticks: nothing, baselines, Bayes policy, clairvoyant."""
-    store = _open_store(db)
+    store = open_store(db)
     with store:
         for line in compute_yardsticks(store, name, workers, scheduler):
             typer.echo(line)
-
-
-def compute_yardsticks(store, name, workers, scheduler) -> list[str]:
-    from ..analysis.summary import select_experiment
-    from ..experiment import ExecutorError, StoreError, make_executor
-    from ..yardsticks import study
-
-    if workers is not None:
-        check_positive("--workers", workers)
-    try:
-        experiment_id, design = select_experiment(store, name)
-    except StoreError as exc:
-        raise UserError(str(exc)) from None
-    try:
-        # Nothing left to compute (reproduce computes them beside the runs): no workers to start.
-        executor = make_executor(workers, scheduler) if study.pending(store, experiment_id, design) else make_executor(1)
-    except ExecutorError as exc:
-        raise UserError(str(exc)) from None
-    console = Console(stderr=True, highlight=False)
-    cells = {c.index: c for c in design.cells()}
-    try:
-        results = study.compute(store, experiment_id, design, executor, lambda i, y: console.print(
-            f"yardsticks of {cells[i].label}: nothing {y.nothing:.1f}, best baseline {y.best_baseline.test_fitness:.1f} "
-            f"({y.best_baseline.family}), Bayes {y.bayes:.1f}, clairvoyant {y.clairvoyant:.1f} [{y.seconds:.1f} s]",
-            markup=False, soft_wrap=True))
-    except StoreError as exc:
-        raise UserError(str(exc)) from None
-    finally:
-        executor.close()
-    return [
-        f"{cells[i].label}: nothing {y.nothing:.1f}, best baseline {y.best_baseline.test_fitness:.1f} "
-        f"({y.best_baseline.family}), Bayes {y.bayes:.1f} (at most {y.bounds.gap:.0f} below optimal), "
-        f"clairvoyant {y.clairvoyant:.1f}"
-        for i, y in sorted(results.items())
-    ]

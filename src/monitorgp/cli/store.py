@@ -1,0 +1,44 @@
+"""What every command that reads or writes a results database shares: the store and worker options.
+
+The command modules (experiments, analysis, yardsticks, models, atlas) all depend on this one and
+on ``common``; none depends on another command module (tests/test_cli_layers.py checks it).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from ..config import ConfigError
+from .common import UserError
+
+DEFAULT_DB = Path("results.db")
+
+WORKERS_OPTION = typer.Option(None, "--workers", "-j", help="Local worker processes (default: all cores).")
+SCHEDULER_OPTION = typer.Option(None, "--scheduler",
+                                help="Dask scheduler address tcp://HOST:PORT, or 'local' to start a LocalCluster.")
+LISTEN_OPTION = typer.Option("127.0.0.1", "--listen", help="Interface a LocalCluster's scheduler listens on.")
+CHECKPOINT_OPTION = typer.Option(10, "--checkpoint-every", help="Generations between checkpoints.")
+EXPERIMENT_MODEL_OPTION = typer.Option(
+    None, "--model", help="Named model (default, small-obstacle): replaces the experiment file's model.")
+
+
+def open_store(db: Path, create: bool = True, readonly: bool = False):
+    """The results store at ``db``; a store error becomes a one-line user error."""
+    from ..experiment import Store, StoreError
+
+    try:
+        return Store.open(db, create=create, readonly=readonly)
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+
+
+def resolve_experiment(spec: str, model: str | None = None):
+    """A preset name or an experiment file, as an Experiment; a bad file becomes a user error."""
+    from ..experiment import resolve
+
+    try:
+        return resolve(spec, model)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
