@@ -36,8 +36,11 @@ class CellSummary:
 
 
 def select_experiment(store: Store, name: str | None = None) -> tuple[int, Experiment]:
-    """The experiment ``name``, or the only one in the store."""
-    found = store.experiments()
+    """The experiment ``name``, or the only one in the store (an atlas's own experiments aside)."""
+    from ..atlas import is_atlas_experiment
+
+    everything = store.experiments()
+    found = [e for e in everything if not is_atlas_experiment(e["name"])] if name is None else everything
     if not found:
         raise StoreError(f"{store.path}: holds no experiment (run `monitorgp experiment` first)")
     if name is None:

@@ -24,6 +24,7 @@ from .store import (
     WORKERS_OPTION,
     open_store,
     resolve_experiment,
+    start_executor,
 )
 from .study import compute_yardsticks, write_study_report
 
@@ -115,20 +116,11 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
                            with_yardsticks: bool = False):
     """Shared by ``experiment`` and ``reproduce``: run, then return (store, id, experiment).
     ``with_yardsticks``: compute the cells' yardsticks on the same workers while the runs run."""
-    from ..experiment import ExecutorError, Store, StoreError, make_executor, run_experiment
+    from ..experiment import StoreError, run_experiment
 
-    if workers is not None:
-        check_positive("--workers", workers)
     check_positive("--checkpoint-every", checkpoint_every)
     experiment = resolve_experiment(spec, model)
-    try:
-        Store.check(db)  # refuse a bad store before starting workers; writes nothing
-    except StoreError as exc:
-        raise UserError(str(exc)) from None
-    try:
-        executor = make_executor(workers, scheduler, listen)
-    except ExecutorError as exc:
-        raise UserError(str(exc)) from None
+    executor = start_executor(db, workers, scheduler, listen)
     try:
         store = open_store(db)
     except UserError:

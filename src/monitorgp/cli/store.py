@@ -11,7 +11,7 @@ from pathlib import Path
 import typer
 
 from ..config import ConfigError
-from .common import UserError
+from .common import UserError, check_positive
 
 DEFAULT_DB = Path("results.db")
 
@@ -41,4 +41,21 @@ def resolve_experiment(spec: str, model: str | None = None):
     try:
         return resolve(spec, model)
     except ConfigError as exc:
+        raise UserError(str(exc)) from None
+
+
+def start_executor(db: Path, workers: int | None, scheduler: str | None, listen: str = "127.0.0.1"):
+    """The workers for a command that writes ``db``, once the options and the store are known good:
+    a bad store is refused before any worker starts, and nothing is written."""
+    from ..experiment import ExecutorError, Store, StoreError, make_executor
+
+    if workers is not None:
+        check_positive("--workers", workers)
+    try:
+        Store.check(db)
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+    try:
+        return make_executor(workers, scheduler, listen)
+    except ExecutorError as exc:
         raise UserError(str(exc)) from None

@@ -29,7 +29,8 @@ SIMULATED_PAIRS = 200
 _TRAIN_DOMAIN = 13
 
 
-def yardstick_definition(experiment: Experiment, cell: Cell) -> dict[str, Any]:
+def yardstick_definition(experiment: Experiment, cell: Cell, train_pairs: int = TRAINING_PAIRS,
+                         simulated_pairs: int = SIMULATED_PAIRS) -> dict[str, Any]:
     """Everything a cell's yardsticks depend on: its condition, the model and the pairs."""
     w, (lo, hi) = cell.condition.noise, cell.condition.distance
     entropy = [experiment.seed, _TRAIN_DOMAIN, *(int(round(v * 1_000_000)) for v in (w, lo, hi))]
@@ -38,10 +39,10 @@ def yardstick_definition(experiment: Experiment, cell: Cell) -> dict[str, Any]:
         "condition": cell.condition.as_dict(),
         "sim": to_dict(experiment.sim),
         "train_seed": int(np.random.SeedSequence(entropy).generate_state(1)[0]),
-        "train_pairs": TRAINING_PAIRS,
+        "train_pairs": train_pairs,
         "test_seed": experiment.test_seed(cell),
         "test_pairs": experiment.ga.test_pairs,
-        "simulated_pairs": SIMULATED_PAIRS,
+        "simulated_pairs": simulated_pairs,
         "baselines_version": BASELINES_VERSION,
         # The yardsticks of an experiment are what its genomes can express.
         "max_commands": experiment.ga.genome_length,
@@ -58,16 +59,18 @@ def yardstick_task(definition: dict[str, Any]) -> dict:
                            max_commands=definition.get("max_commands")).as_dict()
 
 
-def _missing(store: Store, experiment_id: int, experiment: Experiment,
-             on_cell: Callable[[int, CellYardsticks], None] | None) -> tuple[dict[int, CellYardsticks], dict]:
+def missing_definitions(store: Store, experiment_id: int, experiment: Experiment,
+             on_cell: Callable[[int, CellYardsticks], None] | None,
+             pairs: tuple[int, int] = (TRAINING_PAIRS, SIMULATED_PAIRS)) -> tuple[dict[int, CellYardsticks], dict]:
     """The cells' stored yardsticks (copying those the cache holds into the experiment) and the
-    definitions of the cells still to compute, by cell index."""
+    definitions of the cells still to compute, by cell index. ``pairs``: the training and
+    simulated pairs of each cell (fewer for a quick atlas)."""
     done = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
     definitions = {}
     for cell in experiment.cells():
         if cell.index in done:
             continue
-        definition = yardstick_definition(experiment, cell)
+        definition = yardstick_definition(experiment, cell, *pairs)
         cached = store.optimum(definition)
         if cached is not None:
             store.save_yardsticks(experiment_id, cell.index, cached)
@@ -79,9 +82,10 @@ def _missing(store: Store, experiment_id: int, experiment: Experiment,
     return done, definitions
 
 
-def pending(store: Store, experiment_id: int, experiment: Experiment) -> bool:
+def pending(store: Store, experiment_id: int, experiment: Experiment,
+            pairs: tuple[int, int] = (TRAINING_PAIRS, SIMULATED_PAIRS)) -> bool:
     """Whether some cell's yardsticks are neither stored for the experiment nor in the cache."""
-    return bool(_missing(store, experiment_id, experiment, None)[1])
+    return bool(missing_definitions(store, experiment_id, experiment, None, pairs)[1])
 
 
 def _save(store: Store, experiment_id: int, index: int, definition: dict[str, Any], data: dict) -> CellYardsticks:
@@ -97,7 +101,7 @@ def compute(store: Store, experiment_id: int, experiment: Experiment, executor,
     A cell already computed for the same condition, model and pairs (by any experiment) is taken
     from the cache; the others run in parallel on ``executor``, the longest paths first.
     """
-    done, definitions = _missing(store, experiment_id, experiment, on_cell)
+    done, definitions = missing_definitions(store, experiment_id, experiment, on_cell)
     futures = {executor.submit(yardstick_task, definition): index
                for index, (cell, definition) in sorted(definitions.items(),
                                                        key=lambda item: -item[1][0].condition.distance[1])}
@@ -121,13 +125,14 @@ def warm_up() -> None:
     bounds(condition.distance, trials, DEFAULT_PARAMS, BayesPolicy(0.5, condition.distance, DEFAULT_PARAMS), nodes=4)
 
 
-def side_tasks(store: Store, experiment: Experiment) -> Callable[[int], list[SideTask]]:
+def side_tasks(store: Store, experiment: Experiment,
+               pairs: tuple[int, int] = (TRAINING_PAIRS, SIMULATED_PAIRS)) -> Callable[[int], list[SideTask]]:
     """For run_experiment: the yardsticks still missing, as work beside the runs (``reproduce``
     computes them while the grid runs, so no worker idles at its end), after a warm-up of their
     compiled code."""
 
     def tasks(experiment_id: int) -> list[SideTask]:
-        _, definitions = _missing(store, experiment_id, experiment, None)
+        _, definitions = missing_definitions(store, experiment_id, experiment, None, pairs)
         work = [SideTask(yardstick_task, (definition,), partial(_save, store, experiment_id, index, definition),
                          cell.condition.distance[1])
                 for index, (cell, definition) in sorted(definitions.items())]

@@ -1,0 +1,544 @@
+"""Reading an atlas: maps of the optimum, evolution on a subgrid, the transfer matrix, rules in words.
+
+Everything here reads what ``monitorgp.atlas`` stored; only the evolved winners are traced again,
+to read their strategy on their cell's test pairs (as the study report does).
+
+* **The optimum** of a point is its best tuned baseline family, chosen (as the yardsticks choose
+  it, docs/yardsticks.md) by fitness on the point's training pairs; its *lead* is how far that
+  family's training fitness is above the runner-up family's. Beside it: the Bayes policy's value.
+* **Evolution** on the subgrid: the class of the strategy the cell's best run shows (the paper's
+  classes: proportional, check, no monitoring, periodic) against the optimum's class, and the
+  share of the margin (best tuned baseline − doing nothing) the best and the median run reach.
+* **Transfer**: each cell's evolved winner and best tuned program scored on every cell's test
+  pairs, as a share of that cell's margin.
+* **Rules**: for each family optimal somewhere, the simple region (up to one bound on each of
+  w, distance and monitoring cost) that best separates its points from the others, with the
+  number of grid points it gets right. A rule is stated only where it beats "never".
+"""
+
+from __future__ import annotations
+
+import html
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..atlas import AtlasDesign, transfer_sources
+from ..atlas.compute import find_experiment
+from ..experiment import Store
+from ..language import parse_program
+from ..sim import TEST_STREAM, trace
+from ..yardsticks import FAMILIES as BASELINE_FAMILIES
+from ..yardsticks import CellYardsticks
+from . import paper
+from .margin import share_of_margin
+from .strategy import read_strategy
+
+
+@dataclass(frozen=True)
+class PhasePoint:
+    cost: float
+    noise: float
+    distance: tuple[float, float]
+    family: str
+    runner_up: str
+    lead: float  # training fitness of the best family − the runner-up's
+    best_test: float
+    nothing: float
+    bayes: float
+
+    @property
+    def midpoint(self) -> float:
+        return (self.distance[0] + self.distance[1]) / 2
+
+    def row(self) -> dict[str, Any]:
+        return {"monitor_cost": self.cost, "noise": self.noise, "distance_lo": self.distance[0],
+                "distance_hi": self.distance[1], "family": self.family, "class": paper.baseline_class(self.family),
+                "runner_up": self.runner_up, "lead": round(self.lead, 2), "best_test": round(self.best_test, 2),
+                "nothing": round(self.nothing, 2), "bayes": round(self.bayes, 2)}
+
+
+@dataclass(frozen=True)
+class EvolvedPoint:
+    noise: float
+    distance: tuple[float, float]
+    optimum_family: str
+    evolved_strategy: str  # the strategy reader's text for the best run's program
+    evolved_class: str | None
+    best_share: float
+    median_share: float
+    runs: int
+
+    @property
+    def optimum_class(self) -> str:
+        return paper.baseline_class(self.optimum_family)
+
+    @property
+    def found(self) -> bool:
+        """Evolution found the optimum's class and at least 95% of the margin."""
+        return self.evolved_class == self.optimum_class and self.best_share >= 0.95
+
+    def row(self) -> dict[str, Any]:
+        return {"noise": self.noise, "distance_lo": self.distance[0], "distance_hi": self.distance[1],
+                "optimum_family": self.optimum_family, "optimum_class": self.optimum_class,
+                "evolved_strategy": self.evolved_strategy, "evolved_class": self.evolved_class,
+                "best_share": round(self.best_share, 3), "median_share": round(self.median_share, 3),
+                "runs": self.runs, "found": self.found}
+
+
+@dataclass(frozen=True)
+class Transfer:
+    cells: list[str]  # labels of the source experiment's cells
+    evolved: np.ndarray  # (source cell, target cell): share of the target's margin
+    tuned: np.ndarray
+    tuned_families: list[str]
+
+    def sentence(self) -> str:
+        return transfer_sentence(self)
+
+
+@dataclass(frozen=True)
+class Rule:
+    family: str
+    conditions: list[tuple[str, str, float]]  # (feature, "≤" or "≥", bound)
+    correct: int
+    total: int
+    positives: int  # points where the family is optimal
+    covered: int  # of them, inside the region
+
+    @property
+    def text(self) -> str:
+        names = {"noise": "w", "distance": "d", "cost": "monitoring cost"}
+        region = " and ".join(f"{names[f]} {op} {v:g}" for f, op, v in self.conditions)
+        return (f"{self.family} is best when {region}: right at {self.correct} of {self.total} points "
+                f"({self.covered} of its {self.positives} points inside)")
+
+
+@dataclass
+class AtlasReading:
+    design: AtlasDesign
+    phase: list[PhasePoint]
+    evolved: list[EvolvedPoint]
+    transfer: Transfer | None
+    rules: list[Rule] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)  # what is not computed yet, in words
+
+    def phase_rows(self) -> list[dict[str, Any]]:
+        return [p.row() for p in self.phase]
+
+
+# ----------------------------------------------------------------------------- reading
+
+def _phase_point(cost: float, y: CellYardsticks) -> PhasePoint:
+    # The best tuned program of each family, by training fitness (several per family can be stored).
+    best: dict[str, Any] = {}
+    for b in y.baselines:
+        if b.family not in best or b.train_fitness > best[b.family].train_fitness:
+            best[b.family] = b
+    ranked = sorted(best.values(), key=lambda b: -b.train_fitness)
+    runner_up = ranked[1] if len(ranked) > 1 else ranked[0]
+    return PhasePoint(cost, y.noise, tuple(y.distance), ranked[0].family, runner_up.family,
+                      ranked[0].train_fitness - runner_up.train_fitness, ranked[0].test_fitness, y.nothing, y.bayes)
+
+
+def read_atlas(store: Store, design: AtlasDesign) -> AtlasReading:
+    """Everything the atlas's figures and tables show, from what the store holds so far."""
+    phase: list[PhasePoint] = []
+    missing: list[str] = []
+    for experiment in design.phases():
+        found = find_experiment(store, experiment.name)
+        stored = store.yardsticks(found[0]) if found is not None else {}
+        cells = experiment.cells()
+        phase.extend(_phase_point(experiment.sim.monitor_cost, CellYardsticks.from_dict(stored[c.index]))
+                     for c in cells if c.index in stored)
+        if len(stored) < len(cells):
+            missing.append(f"{experiment.name}: {len(cells) - len(stored)} of {len(cells)} points")
+    evolved = _read_evolution(store, design, missing)
+    transfer = _read_transfer(store, design, missing)
+    return AtlasReading(design, phase, evolved, transfer, find_rules(phase), missing)
+
+
+def _read_evolution(store: Store, design: AtlasDesign, missing: list[str]) -> list[EvolvedPoint]:
+    experiment = design.evolution()
+    found = find_experiment(store, experiment.name)
+    if found is None:
+        missing.append(f"{experiment.name}: not started")
+        return []
+    experiment_id = found[0]
+    yardsticks = store.yardsticks(experiment_id)
+    by_cell: dict[int, list] = {}
+    unfinished = 0
+    for index, _replicate, record in store.experiment_runs(experiment_id):
+        if record.finished:
+            by_cell.setdefault(index, []).append(record)
+        else:
+            unfinished += 1
+    if unfinished:
+        missing.append(f"{experiment.name}: {unfinished} of {len(experiment.runs())} runs")
+    out = []
+    for cell in experiment.cells():
+        records = by_cell.get(cell.index)
+        if not records or cell.index not in yardsticks:
+            continue
+        y = CellYardsticks.from_dict(yardsticks[cell.index])
+        best = max(records, key=lambda r: (r.best_fitness, -r.id))
+        genome = parse_program(best.best_program, f"run {best.id}", experiment.sim.language)
+        trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim,
+                                       stream=TEST_STREAM)
+        reading = read_strategy(genome, trials, experiment.sim, trace(genome, trials, experiment.sim))
+        shares = [share_of_margin(r.test_fitness, y) for r in records]
+        out.append(EvolvedPoint(cell.condition.noise, cell.condition.distance, y.best_baseline.family, reading.text,
+                                paper.reader_class(reading.families), share_of_margin(best.test_fitness, y),
+                                float(np.median(shares)), len(records)))
+    return out
+
+
+def _read_transfer(store: Store, design: AtlasDesign, missing: list[str]) -> Transfer | None:
+    source = find_experiment(store, design.transfer_experiment)
+    if source is None:
+        missing.append(f"transfer: no experiment {design.transfer_experiment!r} in the store "
+                       f"(run `monitorgp reproduce{' --quick' if design.transfer_experiment == 'quick' else ''}` first)")
+        return None
+    experiment_id, experiment = source
+    definition = transfer_sources(store, experiment_id, experiment)
+    data = store.optimum(definition) if definition is not None else None
+    if data is None:
+        missing.append(f"transfer: experiment {design.transfer_experiment!r} is not finished, or the atlas has not "
+                       f"scored it yet")
+        return None
+    yardsticks = {i: CellYardsticks.from_dict(d) for i, d in store.yardsticks(experiment_id).items()}
+    cells = experiment.cells()
+
+    def shares(matrix: list[list[float]]) -> np.ndarray:
+        return np.array([[share_of_margin(f, yardsticks[c.index]) for f, c in zip(row, cells, strict=True)]
+                         for row in matrix])
+
+    return Transfer([c.condition.label() for c in cells], shares(data["evolved"]), shares(data["tuned"]),
+                    definition["tuned_families"])
+
+
+def transfer_sentence(transfer: Transfer) -> str:
+    """Which programs are robust (a high share of the margin everywhere) and which over-fit."""
+    def summary(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        off = matrix.copy()
+        np.fill_diagonal(off, np.nan)
+        return np.nanmedian(off, axis=1), np.diag(matrix)
+
+    parts = []
+    for label, matrix in (("evolved winners", transfer.evolved), ("best tuned programs", transfer.tuned)):
+        elsewhere, own = summary(matrix)
+        order = np.argsort(-elsewhere, kind="stable")
+        robust = [transfer.cells[i] for i in order if elsewhere[i] >= 0.75]
+        overfit = [transfer.cells[i] for i in order if own[i] >= 0.75 and elsewhere[i] < 0.25]
+        text = (f"Of the {label}, {len(robust)} of {len(transfer.cells)} keep a median ≥ 75% of the margin on the "
+                f"other cells")
+        text += f" (most robust: {', '.join(robust[:3])})" if robust else ""
+        text += (f"; {len(overfit)} reach ≥ 75% at home but a median < 25% elsewhere ({', '.join(overfit[:3])})"
+                 if overfit else "; none reaches 75% at home while falling below 25% elsewhere")
+        parts.append(text + f"; the median share off the diagonal is {np.nanmedian(elsewhere):.2f}.")
+    return " ".join(parts)
+
+
+# ----------------------------------------------------------------------------- rules
+
+#: A family gets a rule only if it is best at this share of the points (and at 3 at least).
+MIN_RULE_SHARE = 0.03
+
+
+def find_rules(phase: list[PhasePoint], max_conditions: int = 3) -> list[Rule]:
+    """Per family optimal at enough points: the region of at most one bound per feature that classifies
+    the most points right (the family there, another elsewhere); ties go to fewer bounds."""
+    if not phase:
+        return []
+    features = {"noise": np.array([p.noise for p in phase]), "distance": np.array([p.midpoint for p in phase]),
+                "cost": np.array([p.cost for p in phase])}
+    # A distance bound is stated by the ranges' edges: "d ≤ 4.8" keeps the ranges ending by 4.8.
+    lows = {p.midpoint: p.distance[0] for p in phase}
+    highs = {p.midpoint: p.distance[1] for p in phase}
+    # Atomic bounds: feature ≤ v or ≥ v, v a grid value (the bounds that matter on this grid).
+    atoms = []
+    for name, values in features.items():
+        grid = np.unique(values)
+        if len(grid) < 2:
+            continue
+        for v in grid[:-1]:
+            atoms.append(((name, "≤", float(highs[v] if name == "distance" else v)), values <= v))
+        for v in grid[1:]:
+            atoms.append(((name, "≥", float(lows[v] if name == "distance" else v)), values >= v))
+    families = [p.family for p in phase]
+    rules = []
+    # A region drawn round one or two points is an anecdote, not a rule.
+    least = max(3, int(np.ceil(MIN_RULE_SHARE * len(phase))))
+    for family in sorted(set(families), key=lambda f: (-families.count(f), f)):
+        if families.count(family) < least:
+            continue
+        target = np.array([f == family for f in families])
+        never = int((~target).sum())
+        best: tuple[int, int, list, np.ndarray] | None = None
+        for size in range(1, max_conditions + 1):
+            for combo in itertools.combinations(atoms, size):
+                if len({c[0][0] for c in combo}) < size:
+                    continue  # one bound per feature
+                inside = np.logical_and.reduce([mask for _, mask in combo])
+                correct = int((inside == target).sum())
+                if best is None or correct > best[0]:
+                    best = (correct, size, [c[0] for c in combo], inside)
+        if best is not None and best[0] > never:
+            inside = best[3]
+            rules.append(Rule(family, best[2], best[0], len(phase), int(target.sum()), int((inside & target).sum())))
+    return rules
+
+
+# ----------------------------------------------------------------------------- figures
+
+def _family_colours() -> dict[str, Any]:
+    import matplotlib.pyplot as plt
+
+    palette = plt.get_cmap("tab10").colors
+    return {family: palette[i % len(palette)] for i, family in enumerate(BASELINE_FAMILIES)}
+
+
+CLASS_COLOURS = {paper.PROPORTIONAL: "#4c72b0", paper.CHECK: "#dd8452", paper.NO_MONITORING: "#8c8c8c",
+                 paper.PERIODIC: "#55a868", None: "#ffffff"}
+
+
+def _edges(values: list[float]) -> np.ndarray:
+    """Cell edges halfway between sorted grid values (and as far again beyond the ends)."""
+    v = np.asarray(sorted(values), dtype=float)
+    if len(v) == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mids = (v[:-1] + v[1:]) / 2
+    return np.concatenate([[v[0] - (mids[0] - v[0])], mids, [v[-1] + (v[-1] - mids[-1])]])
+
+
+def _mark_paper_cells(ax, with_text: bool) -> None:
+    """The paper's cells: a bar over each distance range at its noise level, and its Table 1 entry
+    beside it (left of the lowest noise level and right of the others, staggered so none overlap)."""
+    levels = sorted({w for w, _ in paper.TABLE_1})
+    for (w, (lo, hi)), entry in paper.TABLE_1.items():
+        ax.plot([w, w], [lo, hi], color="black", lw=1.0)
+        ax.plot([w], [(lo + hi) / 2], "o", ms=3, mfc="white", mec="black")
+        if with_text:
+            rank = levels.index(w)
+            left = rank == 0 or rank == len(levels) - 1
+            ax.annotate(entry.split(",")[0], (w, (lo + hi) / 2), xytext=(-3 if left else 3, (rank % 2) * 7 - 3.5),
+                        textcoords="offset points", fontsize=5.5, va="center", ha="right" if left else "left",
+                        bbox={"boxstyle": "round,pad=0.1", "fc": "white", "alpha": 0.75, "lw": 0})
+
+
+def _cells(ax, rectangles: list[tuple[float, float, float, float, Any]]) -> None:
+    from matplotlib.patches import Rectangle
+
+    for left, right, low, high, colour in rectangles:
+        ax.add_patch(Rectangle((left, low), right - left, high - low, facecolor=colour, edgecolor="white", lw=0.3))
+
+
+def phase_figure(reading: AtlasReading, path: Path) -> Path:
+    """Rows: the optimum's family, its lead over the runner-up, the Bayes policy's value;
+    one column per monitoring cost; the paper's 15 cells marked with their Table 1 entries."""
+    import matplotlib.pyplot as plt
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.patches import Patch
+
+    colours = _family_colours()
+    design = reading.design
+    costs, noise, ranges = list(design.monitor_costs), list(design.noise_levels), list(design.distance_ranges)
+    x_edges = _edges(noise)
+    column_of = {w: i for i, w in enumerate(sorted(noise))}
+    leads = [p.lead for p in reading.phase] or [0.0]
+    values = [p.bayes for p in reading.phase] or [0.0]
+    lead_scale = ScalarMappable(Normalize(0.0, max(1.0, max(leads))), "viridis")
+    bayes_scale = ScalarMappable(Normalize(min(values), max(values) + 1e-9), "magma")
+    fig, axes = plt.subplots(3, len(costs), figsize=(4.3 * len(costs), 11), squeeze=False, sharex=True, sharey=True,
+                             layout="constrained")
+    shown = set()
+    for column, cost in enumerate(costs):
+        family_cells, lead_cells, bayes_cells = [], [], []
+        for point in (p for p in reading.phase if p.cost == cost):
+            c = column_of[point.noise]
+            box = (x_edges[c], x_edges[c + 1], point.distance[0], point.distance[1])
+            family_cells.append((*box, colours[point.family]))
+            lead_cells.append((*box, lead_scale.to_rgba(point.lead)))
+            bayes_cells.append((*box, bayes_scale.to_rgba(point.bayes)))
+            shown.add(point.family)
+        for row, cells, title in ((0, family_cells, "best tuned family"), (1, lead_cells, "its lead over the runner-up"),
+                                  (2, bayes_cells, "Bayes policy's fitness")):
+            ax = axes[row][column]
+            _cells(ax, cells)
+            _mark_paper_cells(ax, with_text=row == 0)
+            ax.set_title(f"{title}, monitoring cost {cost:g}", fontsize=9)
+            ax.set_xlim(x_edges[0], x_edges[-1])
+            ax.set_ylim(min(lo for lo, _ in ranges), max(hi for _, hi in ranges))
+        axes[2][column].set_xlabel("noise w")
+    for row in axes:
+        row[0].set_ylabel("start distance")
+    fig.colorbar(lead_scale, ax=list(axes[1]), shrink=0.8, label="lead (training fitness)")
+    fig.colorbar(bayes_scale, ax=list(axes[2]), shrink=0.8, label="fitness")
+    handles = [Patch(color=colours[f], label=f) for f in BASELINE_FAMILIES if f in shown]
+    fig.legend(handles=handles, loc="outside upper center", ncol=min(6, max(1, len(handles))), fontsize=8, frameon=False)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def evolution_figure(reading: AtlasReading, path: Path) -> Path:
+    """The evolved winners' class on the subgrid, on the phase map's axes, with the share of the
+    margin the best run reached; a cross where evolution missed the optimum's class or 95%."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    design = reading.design
+    evolution = design.evolution()
+    noise, ranges = list(evolution.noise_levels), list(evolution.distance_ranges)
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.8), sharey=True, layout="constrained")
+    by_key = {(p.noise, p.distance): p for p in reading.evolved}
+    optimum = {(p.noise, p.distance): p for p in reading.phase if p.cost == design.sim.monitor_cost}
+    x_edges = _edges(noise)
+    for ax, title in zip(axes, ("optimum (best tuned family's class)", "evolved winner's class, best-run share"),
+                         strict=True):
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("noise w")
+        ax.set_xlim(x_edges[0], x_edges[-1])
+        ax.set_ylim(min(lo for lo, _ in ranges), max(hi for _, hi in ranges))
+    for c, w in enumerate(noise):
+        for d in ranges:
+            left, right = x_edges[c], x_edges[c + 1]
+            opt = optimum.get((w, d))
+            if opt is not None:
+                _cells(axes[0], [(left, right, d[0], d[1], CLASS_COLOURS[paper.baseline_class(opt.family)])])
+                axes[0].text((left + right) / 2, sum(d) / 2, opt.family, ha="center", va="center", fontsize=6)
+            point = by_key.get((w, d))
+            if point is None:
+                continue
+            _cells(axes[1], [(left, right, d[0], d[1], CLASS_COLOURS[point.evolved_class])])
+            mark = "" if point.found else " ✗"
+            axes[1].text((left + right) / 2, sum(d) / 2, f"{point.best_share:.2f}{mark}", ha="center", va="center",
+                         fontsize=7)
+    for ax in axes:
+        _mark_paper_cells(ax, with_text=False)
+    axes[0].set_ylabel("start distance")
+    handles = [Patch(color=CLASS_COLOURS[k], label=k) for k in (paper.PROPORTIONAL, paper.CHECK, paper.NO_MONITORING,
+                                                               paper.PERIODIC)]
+    fig.legend(handles=handles, loc="outside upper center", ncol=4, fontsize=8, frameon=False)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def transfer_figure(transfer: Transfer, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    n = len(transfer.cells)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6.6), sharey=True, layout="constrained")
+    for ax, matrix, title in ((axes[0], transfer.evolved, "evolved winner of the row's cell"),
+                              (axes[1], transfer.tuned, "best tuned program of the row's cell")):
+        image = ax.imshow(np.clip(matrix, -1, 1.5), cmap="RdYlGn", vmin=-1, vmax=1.5)
+        ax.set_title(f"{title}: share of the column's margin", fontsize=9)
+        ax.set_xticks(range(n), transfer.cells, rotation=90, fontsize=6)
+        ax.set_yticks(range(n), transfer.cells, fontsize=6)
+        for i in range(n):
+            for j in range(n):
+                ax.text(j, i, f"{matrix[i, j]:.1f}", ha="center", va="center", fontsize=4.5)
+    fig.colorbar(image, ax=list(axes), shrink=0.7, label="share of margin (clipped to −1…1.5)")
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def write_atlas_figures(reading: AtlasReading, out: Path) -> dict[str, Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    made = {}
+    if reading.phase:
+        made["atlas_phase"] = phase_figure(reading, out / "atlas_phase.png")
+    if reading.evolved:
+        made["atlas_evolution"] = evolution_figure(reading, out / "atlas_evolution.png")
+    if reading.transfer is not None:
+        made["atlas_transfer"] = transfer_figure(reading.transfer, out / "atlas_transfer.png")
+    return made
+
+
+# ----------------------------------------------------------------------------- words
+
+def summary_lines(reading: AtlasReading) -> list[str]:
+    """A short reading of the atlas, one sentence a line (plain text; callers escape it)."""
+    lines = []
+    if reading.phase:
+        counts: dict[str, int] = {}
+        for p in reading.phase:
+            counts[p.family] = counts.get(p.family, 0) + 1
+        ranked = ", ".join(f"{f} {n}" for f, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
+        lines.append(f"Best tuned family at the {len(reading.phase)} grid points: {ranked}.")
+        close = sum(p.lead < 5 for p in reading.phase)
+        lines.append(f"At {close} of them the runner-up family is within 5 fitness points (a near tie).")
+    for rule in reading.rules:
+        lines.append(rule.text + ".")
+    if reading.evolved:
+        found = sum(p.found for p in reading.evolved)
+        same = sum(p.evolved_class == p.optimum_class for p in reading.evolved)
+        lines.append(f"Evolution: at {same} of {len(reading.evolved)} subgrid points the best run shows the optimum's "
+                     f"class; at {found} it also reaches 95% of the margin; median of the best-run shares "
+                     f"{np.median([p.best_share for p in reading.evolved]):.2f}.")
+    if reading.transfer is not None:
+        lines.append(reading.transfer.sentence())
+    for item in reading.missing:
+        lines.append(f"Not computed yet: {item}.")
+    return lines
+
+
+def atlas_html(reading: AtlasReading, made: dict[str, Path], image) -> str:
+    """The atlas section of the study report; ``image(path, alt)`` embeds a figure."""
+    esc = html.escape
+    parts = ["<h2>Strategy atlas</h2>", "<ul>"]
+    parts += [f"<li>{esc(line)}</li>" for line in summary_lines(reading)]
+    parts.append("</ul>")
+    for key, alt in (("atlas_phase", "Atlas: the best tuned family, its lead and the Bayes policy's value"),
+                     ("atlas_evolution", "Atlas: where evolution finds the optimum"),
+                     ("atlas_transfer", "Atlas: each cell's winner on every other cell")):
+        if key in made:
+            parts.append(image(made[key], alt))
+    return "".join(parts)
+
+
+# ----------------------------------------------------------------------------- files
+
+def write_atlas(reading: AtlasReading, out: Path) -> dict[str, Path]:
+    """The atlas's tables (CSV), figures (PNG) and reading (Markdown) in ``out``."""
+    import pandas as pd
+
+    out.mkdir(parents=True, exist_ok=True)
+    made = write_atlas_figures(reading, out)
+    pd.DataFrame(reading.phase_rows()).to_csv(out / "atlas_phase.csv", index=False)
+    made["phase_table"] = out / "atlas_phase.csv"
+    if reading.evolved:
+        pd.DataFrame([p.row() for p in reading.evolved]).to_csv(out / "atlas_evolution.csv", index=False)
+        made["evolution_table"] = out / "atlas_evolution.csv"
+    if reading.transfer is not None:
+        t = reading.transfer
+        rows = [{"program": kind, "family": family, "from": t.cells[i], **{t.cells[j]: round(float(m[i, j]), 3)
+                                                                           for j in range(len(t.cells))}}
+                for kind, m, families in (("evolved", t.evolved, [""] * len(t.cells)),
+                                          ("tuned", t.tuned, t.tuned_families))
+                for i, family in enumerate(families)]
+        pd.DataFrame(rows).to_csv(out / "atlas_transfer.csv", index=False)
+        made["transfer_table"] = out / "atlas_transfer.csv"
+    lines = [f"# Strategy atlas `{reading.design.name}`", ""]
+    lines += [f"- {line}" for line in summary_lines(reading)]
+    lines += [""] + [f"![{key}]({path.name})" for key, path in made.items() if path.suffix == ".png"]
+    (out / "atlas.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    made["markdown"] = out / "atlas.md"
+    return made
+
+
+def stored_design(store: Store) -> AtlasDesign | None:
+    """The atlas the store holds (the full one if both are there), or None."""
+    from ..atlas import FULL, QUICK
+
+    names = {e["name"] for e in store.experiments()}
+    for design in (FULL, QUICK):
+        if design.evolution().name in names:
+            return design
+    return None

@@ -1,0 +1,20 @@
+"""The strategy atlas (issue 16): which strategy is best where, where evolution finds it, and how
+each cell's winner transfers to the other cells.
+
+``design`` says what an atlas is made of; ``compute`` fills a results store with it, resumably,
+on any executor. Reading it (maps, rules, figures) is ``monitorgp.analysis.atlas``.
+"""
+
+from .compute import AtlasProgress, run_atlas, transfer_sources, transfer_task
+from .design import (
+           ATLAS_NAMES,
+           DESIGNS,
+           FULL,
+           QUICK,
+           AtlasDesign,
+           is_atlas_experiment,
+           narrow_ranges,
+)
+
+__all__ = ["ATLAS_NAMES", "DESIGNS", "FULL", "QUICK", "AtlasDesign", "AtlasProgress", "is_atlas_experiment",
+           "narrow_ranges", "run_atlas", "transfer_sources", "transfer_task"]

@@ -1,0 +1,116 @@
+"""What an atlas is made of: a dense grid of conditions for the optimum, a coarser one for evolution.
+
+An atlas is stored as ordinary experiments of the results store, so it resumes like any
+experiment (finished work is never redone) and its yardsticks share the store's cache:
+
+* ``{name}/phase c={cost}``, one per monitoring cost: noise levels × distance ranges with no
+  runs; each cell's yardsticks (the tuned baselines, the Bayes policy) are the optimum there;
+* ``{name}/evolution``: a coarser subgrid at the model's monitoring cost, a few seeds per cell,
+  with the default GA. Its cells are cells of the phase grid, so their yardsticks are shared.
+
+Experiments whose name starts with an atlas prefix are the atlas's own: the study commands
+(``report``, ``yardsticks``…) do not pick them as "the" experiment of a store.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..evolve import CALIBRATED, GAParams
+from ..experiment.design import Experiment, load_preset
+from ..sim import DEFAULT_PARAMS, SimParams
+
+#: Every atlas experiment's name starts with one of these, then "/".
+ATLAS_NAMES = ("atlas", "atlas-quick")
+
+
+def is_atlas_experiment(name: str) -> bool:
+    return any(name.startswith(prefix + "/") for prefix in ATLAS_NAMES)
+
+
+def narrow_ranges(low: float, high: float, count: int) -> tuple[tuple[float, float], ...]:
+    """``count`` adjacent distance ranges of equal width covering [low, high]."""
+    edges = np.round(np.linspace(low, high, count + 1), 6)
+    return tuple((float(a), float(b)) for a, b in zip(edges[:-1], edges[1:], strict=True))
+
+
+@dataclass(frozen=True)
+class AtlasDesign:
+    name: str
+    noise_levels: tuple[float, ...]
+    distance_ranges: tuple[tuple[float, float], ...]
+    monitor_costs: tuple[float, ...]
+    # The evolution subgrid: indices into noise_levels and distance_ranges.
+    evolution_noise: tuple[int, ...]
+    evolution_distances: tuple[int, ...]
+    evolution_seeds: int
+    ga: GAParams = CALIBRATED
+    sim: SimParams = DEFAULT_PARAMS  # the model; its monitor_cost is the evolution subgrid's
+    seed: int = 1993
+    # Pairs the yardsticks of a point are tuned on and (simulated) bounded with; fewer for --quick.
+    train_pairs: int = 150
+    simulated_pairs: int = 200
+    # The experiment whose cells' winners the transfer matrix scores everywhere.
+    transfer_experiment: str = "paper"
+
+    def __post_init__(self) -> None:
+        if self.sim.monitor_cost not in self.monitor_costs:
+            raise ValueError(f"the model's monitoring cost {self.sim.monitor_cost:g} must be one of the atlas's costs")
+        for name, indices, size in (("evolution_noise", self.evolution_noise, len(self.noise_levels)),
+                                    ("evolution_distances", self.evolution_distances, len(self.distance_ranges))):
+            if not all(0 <= i < size for i in indices):
+                raise ValueError(f"{name}: indices must lie in 0..{size - 1}")
+
+    def phase(self, cost: float) -> Experiment:
+        """The phase grid at one monitoring cost (no runs: its yardsticks are what is computed)."""
+        return Experiment(
+            name=f"{self.name}/phase c={cost:g}", noise_levels=self.noise_levels,
+            distance_ranges=self.distance_ranges, seeds_per_cell=0, seed=self.seed, ga=self.ga,
+            sim=replace(self.sim, monitor_cost=cost),
+            description=f"atlas {self.name}: the optimum at monitoring cost {cost:g}")
+
+    def phases(self) -> list[Experiment]:
+        return [self.phase(cost) for cost in self.monitor_costs]
+
+    def evolution(self) -> Experiment:
+        return Experiment(
+            name=f"{self.name}/evolution", noise_levels=tuple(self.noise_levels[i] for i in self.evolution_noise),
+            distance_ranges=tuple(self.distance_ranges[i] for i in self.evolution_distances),
+            seeds_per_cell=self.evolution_seeds, seed=self.seed, ga=self.ga, sim=self.sim,
+            description=f"atlas {self.name}: evolution on a subgrid at monitoring cost {self.sim.monitor_cost:g}")
+
+    def points(self) -> int:
+        return len(self.noise_levels) * len(self.distance_ranges) * len(self.monitor_costs)
+
+
+#: The full atlas: noise 0–5 in steps of 0.5, ten ranges of width 1.9 from 1 to 20, costs 2, 10, 20;
+#: evolution on 5 × 5 of those points at the model's cost, 3 seeds each.
+FULL = AtlasDesign(
+    name="atlas",
+    noise_levels=tuple(float(w) for w in np.round(np.linspace(0.0, 5.0, 11), 6)),
+    distance_ranges=narrow_ranges(1.0, 20.0, 10),
+    monitor_costs=(2.0, 10.0, 20.0),
+    evolution_noise=(0, 2, 5, 8, 10),
+    evolution_distances=(0, 2, 4, 7, 9),
+    evolution_seeds=3,
+)
+
+#: A small atlas for trying the command (about two minutes on two cores): 4 × 4 points per cost,
+#: yardsticks on fewer pairs, evolution on 2 × 2 points with the quick preset's GA, 1 seed.
+QUICK = AtlasDesign(
+    name="atlas-quick",
+    noise_levels=(0.0, 1.5, 3.0, 5.0),
+    distance_ranges=narrow_ranges(1.0, 17.0, 4),
+    monitor_costs=(2.0, 10.0, 20.0),
+    evolution_noise=(0, 2),
+    evolution_distances=(0, 2),
+    evolution_seeds=1,
+    ga=load_preset("quick").ga,  # the quick preset's GA: a smaller population, fewer generations
+    train_pairs=40,
+    simulated_pairs=50,
+    transfer_experiment="quick",
+)
+
+DESIGNS = {"full": FULL, "quick": QUICK}

@@ -1,0 +1,71 @@
+"""The atlas command: which strategy is best where, where evolution finds it, how winners transfer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+from .common import UserError, app, check_positive
+from .store import (
+    CHECKPOINT_OPTION,
+    DEFAULT_DB,
+    LISTEN_OPTION,
+    SCHEDULER_OPTION,
+    WORKERS_OPTION,
+    open_store,
+    start_executor,
+)
+
+
+@app.command()
+def atlas(
+    quick: bool = typer.Option(False, "--quick", help="A small atlas (about two minutes on two cores)."),
+    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database (the atlas resumes in it)."),
+    out: Path = typer.Option(Path("atlas"), "--out", help="Directory for the atlas's tables, figures and atlas.md."),
+    workers: int | None = WORKERS_OPTION,
+    scheduler: str | None = SCHEDULER_OPTION,
+    listen: str = LISTEN_OPTION,
+    checkpoint_every: int = CHECKPOINT_OPTION,
+) -> None:
+    """Map the best tuned strategy over noise × distance × monitoring cost, evolve on a subgrid, and
+    score each paper cell's winner on every other cell; resumable (killed, it continues)."""
+    from ..analysis.atlas import read_atlas, summary_lines, write_atlas
+    from ..atlas import FULL, QUICK, run_atlas
+    from ..experiment import StoreError
+
+    check_positive("--checkpoint-every", checkpoint_every)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out: {out} exists and is not a directory")
+    design = QUICK if quick else FULL
+    executor = start_executor(db, workers, scheduler, listen)
+    console = Console(stderr=True, highlight=False)
+    bar = Progress(TextColumn(f"{design.name}"), BarColumn(), MofNCompleteColumn(), TextColumn("units"),
+                   TimeElapsedColumn(), TimeRemainingColumn(), console=console, disable=not console.is_terminal)
+    task = bar.add_task("atlas", total=None)
+    try:
+        with open_store(db) as store:
+            with bar:
+                run_atlas(store, design, executor, checkpoint_every,
+                          lambda p: bar.update(task, completed=p.done, total=p.total))
+            reading = read_atlas(store, design)
+    except StoreError as exc:
+        raise UserError(str(exc)) from None
+    finally:
+        executor.close()
+    try:
+        made = write_atlas(reading, out)
+    except OSError as exc:
+        raise UserError(f"--out: cannot write to {out} ({exc.strerror or exc})") from None
+    for line in summary_lines(reading):
+        typer.echo(line)
+    typer.echo(f"atlas written to {made['markdown']} (tables and figures beside it)")
