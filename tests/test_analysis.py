@@ -308,6 +308,13 @@ def report_dir(tmp_path_factory):
     done = subprocess.run(command("experiment", str(folder / "small.toml"), "--db", str(db), "--workers", "1", "--quiet"),
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
+    # A tiny strategy atlas in the same store: the report shows it (issue 16).
+    from monitorgp.atlas import run_atlas
+    from monitorgp.experiment import Store, make_executor
+    from tiny_atlas import tiny_design
+
+    with Store.open(db) as store:
+        run_atlas(store, tiny_design("small"), make_executor(1))
     done = subprocess.run(command("report", "--db", str(db), "--out", str(folder / "out")),
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
@@ -411,15 +418,20 @@ def test_report_page_in_headless_chromium(report_dir):
         page.goto((report_dir / "out" / "report.html").as_uri())
         page.wait_for_load_state("load")
         images = page.eval_on_selector_all("img", "els => els.map(e => [e.complete, e.naturalWidth])")
+        page_alts = page.eval_on_selector_all("img", "els => els.map(e => e.alt)")
         title = page.title()
         text = page.inner_text("body")
         browser.close()
     assert problems == []
-    assert len(images) >= 4 + 4  # four study figures and a trajectory figure per cell
+    assert len(images) >= 4 + 4 + 2  # four study figures, a trajectory figure per cell, two atlas maps
     assert all(complete and width > 0 for complete, width in images)
     assert title == "small — monitorgp report"  # the description's script never ran
     assert "<script>document.title='hacked'</script>" in text  # shown as text
     assert "Strategy of each cell's best program" in text and "Two-way ANOVA" in text
+    assert "Strategy atlas" in text and "Best tuned family at the 8 grid points" in text
+    alts = page_alts
+    assert "Atlas: the best tuned family, its lead and the Bayes policy's value" in alts
+    assert "Atlas: where evolution finds the optimum" in alts
 
 
 def test_analyze_command(tmp_path):

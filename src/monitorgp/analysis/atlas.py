@@ -13,7 +13,8 @@ to read their strategy on their cell's test pairs (as the study report does).
   pairs, as a share of that cell's margin.
 * **Rules**: for each family optimal somewhere, the simple region (up to one bound on each of
   w, distance and monitoring cost) that best separates its points from the others, with the
-  number of grid points it gets right. A rule is stated only where it beats "never".
+  number of grid points it gets right. A rule is stated only where it beats both "never" and
+  "always", for a family best at 3% of the points at least.
 """
 
 from __future__ import annotations
@@ -286,7 +287,8 @@ def find_rules(phase: list[PhasePoint], max_conditions: int = 3) -> list[Rule]:
                 correct = int((inside == target).sum())
                 if best is None or correct > best[0]:
                     best = (correct, size, [c[0] for c in combo], inside)
-        if best is not None and best[0] > never:
+        # Stated only if it beats both trivial rules: "never" and "always".
+        if best is not None and best[0] > max(never, int(target.sum())):
             inside = best[3]
             rules.append(Rule(family, best[2], best[0], len(phase), int(target.sum()), int((inside & target).sum())))
     return rules
@@ -534,11 +536,11 @@ def write_atlas(reading: AtlasReading, out: Path) -> dict[str, Path]:
 
 
 def stored_design(store: Store) -> AtlasDesign | None:
-    """The atlas the store holds (the full one if both are there), or None."""
-    from ..atlas import FULL, QUICK
+    """The atlas the store holds (the full one if both are there), rebuilt from its experiments."""
+    from ..atlas import ATLAS_NAMES, design_from_experiments
 
-    names = {e["name"] for e in store.experiments()}
-    for design in (FULL, QUICK):
-        if design.evolution().name in names:
+    for name in ATLAS_NAMES:
+        design = design_from_experiments(name, store.experiments())
+        if design is not None:
             return design
     return None

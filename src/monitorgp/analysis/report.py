@@ -20,6 +20,7 @@ from ..experiment import Experiment, Store, StoreError
 from ..language import parse_program
 from ..sim import TEST_STREAM, trace
 from . import figures, paper
+from .atlas import atlas_html, read_atlas, stored_design, summary_lines, write_atlas_figures
 from .margin import share_of_margin
 from .stats import Anova, Hypothesis, hypotheses, two_way_anova
 from .strategy import FAMILIES as STRATEGY_FAMILIES
@@ -39,6 +40,7 @@ class StudyAnalysis:
     hypotheses: list[Hypothesis]
     traces: dict[int, list] = field(default_factory=dict)  # cell index → traces of its best on 3 pairs
     yardsticks: dict[int, Any] = field(default_factory=dict)  # cell index → CellYardsticks (if computed)
+    atlas: Any = None  # the store's strategy atlas (analysis.atlas.AtlasReading), if it holds one
 
     @property
     def missing(self) -> list[CellSummary]:
@@ -97,7 +99,10 @@ def analyse_study(store: Store, experiment_id: int, experiment: Experiment) -> S
     from ..yardsticks import CellYardsticks
 
     yardsticks = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
-    return StudyAnalysis(experiment, cells, strategies, runs, curves, anova, note, hypotheses(runs), traces, yardsticks)
+    design = stored_design(store)
+    atlas = read_atlas(store, design) if design is not None else None
+    return StudyAnalysis(experiment, cells, strategies, runs, curves, anova, note, hypotheses(runs), traces, yardsticks,
+                         atlas)
 
 
 # ----------------------------------------------------------------------------- output
@@ -136,6 +141,8 @@ def write_figures(study: StudyAnalysis, out: Path) -> dict[str, Path]:
             made[f"trajectories_{cell.index}"] = figures.trajectories(
                 study.traces[cell.index], f"best program of {cell.condition.label()} on 3 test pairs",
                 out / f"trajectories_cell{cell.index:02d}.png", e.sim)
+    if study.atlas is not None:
+        made.update(write_atlas_figures(study.atlas, out))
     return made
 
 
@@ -296,6 +303,11 @@ def write_markdown(study: StudyAnalysis, path: Path) -> Path:
     lines += ["", "## Figures", ""]
     for name in ("monitoring_cost.png", "pr_share.png", "fitness_interaction.png", "logbooks.png"):
         lines.append(f"![{name}]({name})")
+    if study.atlas is not None:
+        lines += ["", f"## Strategy atlas ({study.atlas.design.name})", ""]
+        lines += [f"- {line}" for line in summary_lines(study.atlas)]
+        lines += [""] + [f"![{name}]({name})" for name in ("atlas_phase.png", "atlas_evolution.png", "atlas_transfer.png")
+                         if (path.parent / name).exists()]
     lines.append("")
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
@@ -371,6 +383,8 @@ def write_html(study: StudyAnalysis, path: Path, made: dict[str, Path]) -> Path:
     for key, alt in (("monitor_cost", "Monitoring cost by cell"), ("pr_share", "% of distance under PR by cell"),
                      ("fitness", "Cell means of test fitness: noise × distance"), ("logbooks", "Fitness over generations")):
         parts.append(_img(made[key], alt))
+    if study.atlas is not None:
+        parts.append(atlas_html(study.atlas, made, _img))
     parts.append("<h2>Each cell's best program</h2><div class=\"cells\">")
     for cell in study.cells:
         reading = study.strategies.get(cell.index)

@@ -12,9 +12,10 @@ from .design import (
            FULL,
            QUICK,
            AtlasDesign,
+           design_from_experiments,
            is_atlas_experiment,
            narrow_ranges,
 )
 
-__all__ = ["ATLAS_NAMES", "DESIGNS", "FULL", "QUICK", "AtlasDesign", "AtlasProgress", "is_atlas_experiment",
-           "narrow_ranges", "run_atlas", "transfer_sources", "transfer_task"]
+__all__ = ["ATLAS_NAMES", "DESIGNS", "FULL", "QUICK", "AtlasDesign", "AtlasProgress", "design_from_experiments",
+           "is_atlas_experiment", "narrow_ranges", "run_atlas", "transfer_sources", "transfer_task"]

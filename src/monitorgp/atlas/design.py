@@ -15,11 +15,12 @@ Experiments whose name starts with an atlas prefix are the atlas's own: the stud
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
 from ..evolve import CALIBRATED, GAParams
-from ..experiment.design import Experiment, load_preset
+from ..experiment.design import Experiment, experiment_from_definition, load_preset
 from ..sim import DEFAULT_PARAMS, SimParams
 
 #: Every atlas experiment's name starts with one of these, then "/".
@@ -114,3 +115,28 @@ QUICK = AtlasDesign(
 )
 
 DESIGNS = {"full": FULL, "quick": QUICK}
+TRANSFER_EXPERIMENTS = {design.name: design.transfer_experiment for design in DESIGNS.values()}
+
+
+def design_from_experiments(name: str, experiments: list[dict[str, Any]]) -> AtlasDesign | None:
+    """The atlas ``name`` as a store recorded it (its phase and evolution experiments), or None.
+
+    Reading an atlas needs what was computed, not today's preset: a store written by an older or
+    a smaller design is read by its own grid."""
+    phases = [experiment_from_definition(e["definition"]) for e in experiments
+              if e["name"].startswith(f"{name}/phase c=")]
+    evolution = next((experiment_from_definition(e["definition"]) for e in experiments
+                      if e["name"] == f"{name}/evolution"), None)
+    if not phases or evolution is None:
+        return None
+    first = phases[0]
+    try:
+        return AtlasDesign(
+            name=name, noise_levels=first.noise_levels, distance_ranges=first.distance_ranges,
+            monitor_costs=tuple(sorted(p.sim.monitor_cost for p in phases)),
+            evolution_noise=tuple(first.noise_levels.index(w) for w in evolution.noise_levels),
+            evolution_distances=tuple(first.distance_ranges.index(d) for d in evolution.distance_ranges),
+            evolution_seeds=evolution.seeds_per_cell, ga=evolution.ga, sim=evolution.sim, seed=evolution.seed,
+            transfer_experiment=TRANSFER_EXPERIMENTS.get(name, "paper"))
+    except ValueError:  # a subgrid off the phase grid: not an atlas this code wrote
+        return None

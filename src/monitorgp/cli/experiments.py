@@ -196,6 +196,7 @@ def status(
 ) -> None:
     """What is done, running and left, per experiment and cell."""
     from ..analysis.summary import summarize
+    from ..atlas import is_atlas_experiment
     from ..experiment import StoreError, experiment_from_definition
 
     console = Console(highlight=False)
@@ -215,6 +216,11 @@ def status(
                 design = experiment_from_definition(entry["definition"], entry["description"])
             except ConfigError as exc:
                 raise UserError(f"{db}: experiment {entry['name']!r}: {exc}") from None
+            if is_atlas_experiment(design.name) and design.seeds_per_cell == 0:
+                points = len(design.cells())
+                console.print(f"atlas grid {design.name}: {len(store.yardsticks(entry['id']))} of {points} points "
+                              f"computed (resume with `monitorgp atlas`)", markup=False, soft_wrap=True)
+                continue
             try:
                 cells = summarize(store, entry["id"], design)
             except StoreError as exc:
