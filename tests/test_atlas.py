@@ -244,3 +244,24 @@ def test_the_command_refuses_bad_input_in_one_line(tmp_path):
         assert done.stderr.count("\n") == 1 and expected in done.stderr and "Traceback" not in done.stderr
     assert bad.read_text() == "not a database"  # nothing written over it
     assert not (tmp_path / "new.db").exists() and not (tmp_path / "o").exists()
+
+
+def test_on_a_dask_cluster_the_atlas_is_the_same(atlas_store, tmp_path):
+    from monitorgp.experiment import DaskExecutor
+
+    db, design, _, _ = atlas_store
+    copy = tmp_path / "d.db"
+    executor = DaskExecutor("local", 2)
+    try:
+        with Store.open(copy) as store:
+            source = source_experiment(design)
+            run_experiment(store, source, executor, side_tasks=yardstick_study.side_tasks(store, source))
+            run_atlas(store, design, executor)
+            on_dask = read_atlas(store, design)
+    finally:
+        executor.close()
+    with Store.open(db, readonly=True) as store:
+        serial = read_atlas(store, design)
+    assert sorted(on_dask.phase_rows(), key=str) == sorted(serial.phase_rows(), key=str)
+    assert [p.row() for p in on_dask.evolved] == [p.row() for p in serial.evolved]
+    assert np.array_equal(on_dask.transfer.tuned, serial.transfer.tuned)
