@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..evolve import CALIBRATED, GAParams
+from ..evolve import CALIBRATED, PAPER_LITERAL, GAParams
 from ..experiment.design import Experiment, experiment_from_definition, load_preset
 from ..sim import DEFAULT_PARAMS, SimParams
 
@@ -65,10 +65,15 @@ class AtlasDesign:
                 raise ValueError(f"{name}: indices must lie in 0..{size - 1}")
 
     def phase(self, cost: float) -> Experiment:
-        """The phase grid at one monitoring cost (no runs: its yardsticks are what is computed)."""
+        """The phase grid at one monitoring cost (no runs: its yardsticks are what is computed).
+
+        Of its GA only the genome length (the yardsticks are what a genome can express) and the
+        test pairs matter; the rest is fixed to the paper's settings, so that a new default GA
+        does not make a stored atlas's phase grids look like different experiments."""
+        ga = replace(PAPER_LITERAL, genome_length=self.ga.genome_length, test_pairs=self.ga.test_pairs)
         return Experiment(
             name=f"{self.name}/phase c={cost:g}", noise_levels=self.noise_levels,
-            distance_ranges=self.distance_ranges, seeds_per_cell=0, seed=self.seed, ga=self.ga,
+            distance_ranges=self.distance_ranges, seeds_per_cell=0, seed=self.seed, ga=ga,
             sim=replace(self.sim, monitor_cost=cost),
             description=f"atlas {self.name}: the optimum at monitoring cost {cost:g}")
 
