@@ -28,3 +28,11 @@ def ops(trial) -> list[str]:
 @pytest.fixture
 def runner():
     return run
+
+
+@pytest.fixture(scope="session")
+def atlas_store(tmp_path_factory):
+    """A tiny study with yardsticks and a tiny strategy atlas (tests/tiny_atlas.py), built once."""
+    from tiny_atlas import build_atlas_store
+
+    return build_atlas_store(tmp_path_factory.mktemp("atlas") / "a.db")

@@ -28,32 +28,11 @@ from monitorgp.analysis.margin import share_of_margin
 from monitorgp.analysis.summary import select_experiment
 from monitorgp.atlas import FULL, QUICK, run_atlas
 from monitorgp.atlas.design import design_from_experiments, is_atlas_experiment, narrow_ranges
-from monitorgp.experiment import Experiment, Store, make_executor, run_experiment
+from monitorgp.experiment import Store, make_executor, run_experiment
 from monitorgp.sim import TEST_STREAM, SimParams
 from monitorgp.yardsticks import CellYardsticks, cell_yardsticks
 from monitorgp.yardsticks import study as yardstick_study
-from tiny_atlas import tiny_design
-
-SOURCE = "tiny-source"  # the experiment whose winners the tiny atlas transfers
-
-
-def source_experiment(design) -> Experiment:
-    return Experiment(name=SOURCE, noise_levels=(0.0, 1.0), distance_ranges=((1.0, 4.0),), seeds_per_cell=2,
-                      seed=7, ga=design.ga, sim=design.sim)
-
-
-@pytest.fixture(scope="module")
-def atlas_store(tmp_path_factory):
-    """A store with a finished source experiment (and its yardsticks) and the tiny atlas."""
-    db = tmp_path_factory.mktemp("atlas") / "a.db"
-    design = tiny_design(SOURCE)
-    source = source_experiment(design)
-    executor = make_executor(1)
-    with Store.open(db) as store:
-        source_id = run_experiment(store, source, executor, side_tasks=yardstick_study.side_tasks(store, source))
-        seen = []
-        run_atlas(store, design, executor, on_progress=lambda p: seen.append((p.done, p.total)))
-    return db, design, source_id, seen
+from tiny_atlas import SOURCE, source_experiment
 
 
 def test_the_full_atlas_meets_the_issue_s_grid():
@@ -181,7 +160,7 @@ def test_no_rule_for_an_anecdote():
 KILLED = textwrap.dedent("""
     import sys
     sys.path.insert(0, {tests!r})
-    from tiny_atlas import tiny_design
+    from tiny_atlas import SOURCE, source_experiment, tiny_design
     from monitorgp.atlas import run_atlas
     from monitorgp.experiment import Store, make_executor
     with Store.open(sys.argv[1]) as store:

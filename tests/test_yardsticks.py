@@ -299,7 +299,13 @@ def test_yardsticks_beside_the_runs_change_no_run_and_equal_those_computed_after
     """reproduce computes the yardsticks on the runs' workers while the grid runs."""
     import sqlite3
 
-    from monitorgp.experiment import ProcessExecutor, SerialExecutor, Store, parse_experiment, run_experiment
+    from monitorgp.experiment import (
+        ProcessExecutor,
+        SerialExecutor,
+        Store,
+        parse_experiment,
+        run_experiment,
+    )
     from monitorgp.yardsticks import study
 
     design = parse_experiment("[experiment]\nname = 'side'\nnoise = [1.0]\ndistances = ['1-4', '2-10']\nseeds = 2\n"

@@ -10,7 +10,10 @@ better than standing still. Judged per cell:
 * the median run reaches ``median_target`` of it;
 * the winners' train − test gap is reported (a large gap: programs that fit their pairs).
 
-Everything here reads the store (runs and yardsticks); nothing is simulated.
+With 30 test pairs a share is itself uncertain where the margin is small: its *standard error*
+is that of the per-pair differences between the best run and the best tuned baseline on the same
+pairs (the baseline is re-simulated on them; the run's per-pair fitness is its stored retest),
+over the margin. It is reported beside the share; it never changes the criterion.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ class CellMargin:
     best_share: float  # the share of the run best by training fitness
     best_train: float
     best_test: float
+    best_share_se: float | None = None  # standard error of best_share over the paired test pairs
 
     @property
     def margin(self) -> float:
@@ -57,6 +61,7 @@ class CellMargin:
             "cell": self.condition.label(), "runs": len(self.shares), "nothing": round(self.nothing, 1),
             "best_baseline": round(self.best_baseline, 1), "best_family": self.best_family,
             "best_test": round(self.best_test, 1), "best_share": round(self.best_share, 3),
+            "best_share_se": None if self.best_share_se is None else round(self.best_share_se, 3),
             "median_share": round(self.median_share, 3), "train_test_gap": round(self.gap, 1),
             "shares": [round(s, 3) for s in self.shares],
         }
@@ -68,6 +73,28 @@ def share_of_margin(test_fitness: float, yardsticks: CellYardsticks) -> float:
     if margin <= 0:
         return 1.0 if test_fitness >= yardsticks.nothing else 0.0
     return (test_fitness - yardsticks.nothing) / margin
+
+
+def share_standard_error(evolved: np.ndarray, baseline: np.ndarray, margin: float) -> float | None:
+    """Standard error of a share of ``margin`` measured on paired pairs: the standard error of the
+    per-pair differences evolved − baseline, over the margin (None: no margin, or under 2 pairs)."""
+    evolved, baseline = np.asarray(evolved, dtype=float), np.asarray(baseline, dtype=float)
+    if margin <= 0 or len(evolved) < 2 or evolved.shape != baseline.shape:
+        return None
+    return float(np.std(evolved - baseline, ddof=1) / np.sqrt(len(evolved)) / margin)
+
+
+def best_share_error(store: Store, record, yardsticks: CellYardsticks, experiment: Experiment, cell) -> float | None:
+    """The standard error of one run's share, from its stored retest and the best tuned baseline
+    re-simulated on the same test pairs."""
+    from ..language import GenomeBatch, parse_program
+    from ..sim import TEST_STREAM, evaluate, kernel
+
+    evolved = [row["fitness"] for row in store.retest(record.id)]
+    trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim, stream=TEST_STREAM)
+    genome = parse_program(yardsticks.best_baseline.program, "best tuned baseline", experiment.sim.language)
+    baseline = evaluate(GenomeBatch.from_genomes([genome]), trials, experiment.sim, threads=1).measures[0, :, kernel.M_FITNESS]
+    return share_standard_error(np.array(evolved), baseline, yardsticks.best_baseline.test_fitness - yardsticks.nothing)
 
 
 def cell_margins(store: Store, experiment_id: int, experiment: Experiment) -> list[CellMargin]:
@@ -88,6 +115,7 @@ def cell_margins(store: Store, experiment_id: int, experiment: Experiment) -> li
             condition=cell.condition, nothing=y.nothing, best_baseline=y.best_baseline.test_fitness,
             best_family=y.best_baseline.family, shares=[share_of_margin(r.test_fitness, y) for r in records],
             best_share=share_of_margin(best.test_fitness, y), best_train=best.best_fitness, best_test=best.test_fitness,
+            best_share_se=best_share_error(store, best, y, experiment, cell),
         ))
     return out
 
@@ -102,4 +130,8 @@ def verdict(margins: list[CellMargin], best_target: float = BEST_TARGET,
         "best_target": best_target, "median_target": median_target,
         "mean_best_share": round(float(np.mean([m.best_share for m in margins])), 3) if margins else None,
         "mean_median_share": round(float(np.mean([m.median_share for m in margins])), 3) if margins else None,
+        # Reported beside the criterion, never instead of it: cells whose best run falls short of
+        # the target by less than two standard errors of its share (the test pairs cannot tell).
+        "best_run_short_within_two_se": sum(m.best_share < best_target and m.best_share_se is not None
+                                            and best_target - m.best_share < 2 * m.best_share_se for m in margins),
     }

@@ -21,7 +21,7 @@ from ..language import parse_program
 from ..sim import TEST_STREAM, trace
 from . import figures, paper
 from .atlas import atlas_html, read_atlas, stored_design, summary_lines, write_atlas_figures
-from .margin import share_of_margin
+from .margin import best_share_error, share_of_margin
 from .stats import Anova, Hypothesis, hypotheses, two_way_anova
 from .strategy import FAMILIES as STRATEGY_FAMILIES
 from .strategy import StrategyReading, read_strategy
@@ -41,6 +41,7 @@ class StudyAnalysis:
     traces: dict[int, list] = field(default_factory=dict)  # cell index → traces of its best on 3 pairs
     yardsticks: dict[int, Any] = field(default_factory=dict)  # cell index → CellYardsticks (if computed)
     atlas: Any = None  # the store's strategy atlas (analysis.atlas.AtlasReading), if it holds one
+    share_errors: dict[int, float | None] = field(default_factory=dict)  # cell → s.e. of the best run's share
 
     @property
     def missing(self) -> list[CellSummary]:
@@ -99,10 +100,13 @@ def analyse_study(store: Store, experiment_id: int, experiment: Experiment) -> S
     from ..yardsticks import CellYardsticks
 
     yardsticks = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
+    share_errors = {c.index: best_share_error(store, store.run_by_id(c.best_run_id), yardsticks[c.index], experiment,
+                                              by_index[c.index])
+                    for c in cells if c.best_run_id is not None and c.index in yardsticks}
     design = stored_design(store)
     atlas = read_atlas(store, design) if design is not None else None
     return StudyAnalysis(experiment, cells, strategies, runs, curves, anova, note, hypotheses(runs), traces, yardsticks,
-                         atlas)
+                         atlas, share_errors)
 
 
 # ----------------------------------------------------------------------------- output
@@ -231,6 +235,10 @@ YARDSTICK_HEADER = ["cell", "nothing", "best baseline", "evolved", "Bayes policy
                     "evolved share", "margin: best run", "margin: median run", "train − test"]
 
 
+def _error(se: float | None) -> str:
+    return "" if se is None else f" ± {100 * se:.0f}"
+
+
 def _yardstick_rows(study: StudyAnalysis) -> list[list[str]]:
     rows = []
     for c in study.cells:
@@ -246,7 +254,7 @@ def _yardstick_rows(study: StudyAnalysis) -> list[list[str]]:
         rows.append([c.condition.label(), _num(y.nothing), f"{_num(best.test_fitness)} ({best.family})",
                      _num(c.test_fitness), _num(y.bayes), _num(y.bounds.gap, 0), _num(y.clairvoyant),
                      "–" if share is None else f"{100 * share:.0f}%",
-                     "–" if margin is None else f"{100 * margin:.0f}%",
+                     "–" if margin is None else f"{100 * margin:.0f}%" + _error(study.share_errors.get(c.index)),
                      "–" if median is None else f"{100 * median:.0f}%", _num(gap)])
     return rows
 
@@ -257,7 +265,8 @@ YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseli
                   "'Bayes gap' below the Bayes-optimal policy (the distance between its simulated value and an "
                   "information-relaxation bound); and the clairvoyant bound no program can beat. The evolved share "
                   "is (evolved − nothing) / (Bayes − nothing); the margin shares are (evolved − nothing) / (best "
-                  "baseline − nothing) for the best run and the median over the cell's runs; train − test is the "
+                  "baseline − nothing) for the best run (± one standard error of the per-pair differences from the "
+                  "best baseline on the same test pairs) and the median over the cell's runs; train − test is the "
                   "best run's training fitness minus its test fitness.")
 
 

@@ -1,0 +1,61 @@
+"""Shares of the margin (issue 15): what the success criterion reads, and its standard error."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from monitorgp.analysis.margin import (
+    best_share_error,
+    cell_margins,
+    share_of_margin,
+    share_standard_error,
+    verdict,
+)
+from monitorgp.experiment import Store
+from monitorgp.experiment.design import experiment_from_definition
+from monitorgp.language import GenomeBatch, parse_program
+from monitorgp.sim import TEST_STREAM, evaluate, kernel
+from monitorgp.yardsticks import CellYardsticks
+
+
+def test_standard_error_of_a_paired_share():
+    evolved = np.array([10.0, 12.0, 14.0, 16.0])
+    baseline = np.array([9.0, 12.0, 13.0, 18.0])  # differences 1, 0, 1, -2
+    expected = np.std([1.0, 0.0, 1.0, -2.0], ddof=1) / 2 / 50
+    assert share_standard_error(evolved, baseline, 50.0) == pytest.approx(expected)
+    assert share_standard_error(evolved, evolved + 3.0, 50.0) == 0.0  # a constant shift is no uncertainty
+    assert share_standard_error(evolved, baseline, 0.0) is None
+    assert share_standard_error(evolved[:1], baseline[:1], 50.0) is None
+
+
+def test_cell_margins_of_a_stored_study(atlas_store):
+    db, _, source_id, _ = atlas_store
+    with Store.open(db, readonly=True) as store:
+        entry = next(e for e in store.experiments() if e["id"] == source_id)
+        experiment = experiment_from_definition(entry["definition"])
+        margins = cell_margins(store, source_id, experiment)
+        yardsticks = {i: CellYardsticks.from_dict(d) for i, d in store.yardsticks(source_id).items()}
+        runs = store.experiment_runs(source_id)
+        assert len(margins) == len(experiment.cells())
+        for cell, m in zip(experiment.cells(), margins, strict=True):
+            y = yardsticks[cell.index]
+            records = [r for i, _, r in runs if i == cell.index]
+            best = max(records, key=lambda r: (r.best_fitness, -r.id))
+            assert m.best_share == pytest.approx(share_of_margin(best.test_fitness, y))
+            assert sorted(m.shares) == sorted(share_of_margin(r.test_fitness, y) for r in records)
+            # The standard error, recomputed by hand from the two programs' per-pair fitness.
+            trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim,
+                                           stream=TEST_STREAM)
+            both = GenomeBatch.from_genomes([parse_program(best.best_program), parse_program(y.best_baseline.program)])
+            per_pair = evaluate(both, trials, experiment.sim).measures[..., kernel.M_FITNESS]
+            assert per_pair[0].mean() == pytest.approx(best.test_fitness)  # the stored retest is this run
+            margin = y.best_baseline.test_fitness - y.nothing
+            if margin > 0:
+                expected = np.std(per_pair[0] - per_pair[1], ddof=1) / np.sqrt(len(trials)) / margin
+                assert m.best_share_se == pytest.approx(expected)
+                assert best_share_error(store, best, y, experiment, cell) == pytest.approx(expected)
+    counted = verdict(margins)
+    assert counted["cells"] == len(margins)
+    assert counted["best_run_reaches"] == sum(m.best_share >= 0.95 for m in margins)
+    assert 0 <= counted["best_run_short_within_two_se"] <= len(margins) - counted["best_run_reaches"]
