@@ -244,3 +244,26 @@ def test_on_a_dask_cluster_the_atlas_is_the_same(atlas_store, tmp_path):
     assert sorted(on_dask.phase_rows(), key=str) == sorted(serial.phase_rows(), key=str)
     assert [p.row() for p in on_dask.evolved] == [p.row() for p in serial.evolved]
     assert np.array_equal(on_dask.transfer.tuned, serial.transfer.tuned)
+
+
+def test_a_changed_grid_reuses_what_the_store_holds(atlas_store, tmp_path):
+    import sqlite3
+
+    db, design, _, _ = atlas_store
+    copy = tmp_path / "c.db"
+    with sqlite3.connect(db) as source, sqlite3.connect(copy) as target:
+        source.backup(target)
+    # A later atlas version with one more noise level: the store's grids are regrouped, not refused.
+    wider = replace(design, noise_levels=(0.0, 1.0, 3.0), evolution_noise=(2,))
+    seen = []
+    with Store.open(copy) as store:
+        runs_before = len(store.runs())
+        run_atlas(store, wider, make_executor(1), on_progress=lambda p: seen.append((p.done, p.total)))
+        reading = read_atlas(store, wider)
+        assert len(store.runs()) == runs_before  # the evolution cell (w = 3) is the same run: reused
+    assert seen[-1] == (4, 4)  # only the new level's points: 2 ranges × 2 costs
+    assert len(reading.phase) == 12 and reading.missing == []
+    with Store.open(db, readonly=True) as store:
+        before = {(r["monitor_cost"], r["noise"], r["distance_lo"]): r for r in read_atlas(store, design).phase_rows()}
+    after = {(r["monitor_cost"], r["noise"], r["distance_lo"]): r for r in reading.phase_rows()}
+    assert all(after[key] == row for key, row in before.items())

@@ -96,6 +96,7 @@ class Transfer:
     evolved: np.ndarray  # (source cell, target cell): share of the target's margin
     tuned: np.ndarray
     tuned_families: list[str]
+    distances: list[tuple[float, float]] = field(default_factory=list)  # each cell's distance range
 
     def sentence(self) -> str:
         return transfer_sentence(self)
@@ -218,7 +219,7 @@ def _read_transfer(store: Store, design: AtlasDesign, missing: list[str]) -> Tra
                          for row in matrix])
 
     return Transfer([c.condition.label() for c in cells], shares(data["evolved"]), shares(data["tuned"]),
-                    definition["tuned_families"])
+                    definition["tuned_families"], [c.condition.distance for c in cells])
 
 
 def transfer_sentence(transfer: Transfer) -> str:
@@ -239,8 +240,23 @@ def transfer_sentence(transfer: Transfer) -> str:
         text += f" (most robust: {', '.join(robust[:3])})" if robust else ""
         text += (f"; {len(overfit)} reach ≥ 75% at home but a median < 25% elsewhere ({', '.join(overfit[:3])})"
                  if overfit else "; none reaches 75% at home while falling below 25% elsewhere")
-        parts.append(text + f"; the median share off the diagonal is {np.nanmedian(elsewhere):.2f}.")
+        text += f"; the median share off the diagonal is {np.nanmedian(elsewhere):.2f}"
+        same, other = _by_range(transfer, matrix)
+        if same is not None and other is not None:
+            text += (f" ({same:.2f} on the other noise levels of the same distance range, {other:.2f} on other "
+                     f"ranges)")
+        parts.append(text + ".")
     return " ".join(parts)
+
+
+def _by_range(transfer: Transfer, matrix: np.ndarray) -> tuple[float | None, float | None]:
+    """Median off-diagonal share on cells of the same distance range as the source, and on others."""
+    if len(transfer.distances) != len(transfer.cells):
+        return None, None
+    n = len(transfer.cells)
+    same = [matrix[i, j] for i in range(n) for j in range(n) if i != j and transfer.distances[i] == transfer.distances[j]]
+    other = [matrix[i, j] for i in range(n) for j in range(n) if transfer.distances[i] != transfer.distances[j]]
+    return (float(np.median(same)) if same else None), (float(np.median(other)) if other else None)
 
 
 # ----------------------------------------------------------------------------- rules
@@ -307,26 +323,37 @@ CLASS_COLOURS = {paper.PROPORTIONAL: "#4c72b0", paper.CHECK: "#dd8452", paper.NO
                  paper.PERIODIC: "#55a868", None: "#ffffff"}
 
 
-def _edges(values: list[float]) -> np.ndarray:
-    """Cell edges halfway between sorted grid values (and as far again beyond the ends)."""
-    v = np.asarray(sorted(values), dtype=float)
-    if len(v) == 1:
-        return np.array([v[0] - 0.5, v[0] + 0.5])
-    mids = (v[:-1] + v[1:]) / 2
-    return np.concatenate([[v[0] - (mids[0] - v[0])], mids, [v[-1] + (v[-1] - mids[-1])]])
+@dataclass(frozen=True)
+class NoiseAxis:
+    """Noise levels as evenly spaced columns (the grid is finer at low w, where strategies change),
+    so every map of an atlas has the same x axis; a level off the grid sits between its neighbours."""
+
+    levels: tuple[float, ...]
+
+    def x(self, w: float) -> float:
+        return float(np.interp(w, sorted(self.levels), np.arange(len(self.levels))))
+
+    def span(self, w: float) -> tuple[float, float]:
+        return self.x(w) - 0.5, self.x(w) + 0.5
+
+    def draw(self, ax) -> None:
+        levels = sorted(self.levels)
+        ax.set_xlim(-0.5, len(levels) - 0.5)
+        ax.set_xticks(range(len(levels)), [f"{w:g}" for w in levels], fontsize=7)
 
 
-def _mark_paper_cells(ax, with_text: bool) -> None:
+def _mark_paper_cells(ax, axis: NoiseAxis, with_text: bool) -> None:
     """The paper's cells: a bar over each distance range at its noise level, and its Table 1 entry
     beside it (left of the lowest noise level and right of the others, staggered so none overlap)."""
     levels = sorted({w for w, _ in paper.TABLE_1})
     for (w, (lo, hi)), entry in paper.TABLE_1.items():
-        ax.plot([w, w], [lo, hi], color="black", lw=1.0)
-        ax.plot([w], [(lo + hi) / 2], "o", ms=3, mfc="white", mec="black")
+        x = axis.x(w)
+        ax.plot([x, x], [lo, hi], color="black", lw=1.0)
+        ax.plot([x], [(lo + hi) / 2], "o", ms=3, mfc="white", mec="black")
         if with_text:
             rank = levels.index(w)
             left = rank == 0 or rank == len(levels) - 1
-            ax.annotate(entry.split(",")[0], (w, (lo + hi) / 2), xytext=(-3 if left else 3, (rank % 2) * 7 - 3.5),
+            ax.annotate(entry.split(",")[0], (x, (lo + hi) / 2), xytext=(-3 if left else 3, (rank % 2) * 7 - 3.5),
                         textcoords="offset points", fontsize=5.5, va="center", ha="right" if left else "left",
                         bbox={"boxstyle": "round,pad=0.1", "fc": "white", "alpha": 0.75, "lw": 0})
 
@@ -349,8 +376,7 @@ def phase_figure(reading: AtlasReading, path: Path) -> Path:
     colours = _family_colours()
     design = reading.design
     costs, noise, ranges = list(design.monitor_costs), list(design.noise_levels), list(design.distance_ranges)
-    x_edges = _edges(noise)
-    column_of = {w: i for i, w in enumerate(sorted(noise))}
+    axis = NoiseAxis(tuple(noise))
     leads = [p.lead for p in reading.phase] or [0.0]
     values = [p.bayes for p in reading.phase] or [0.0]
     lead_scale = ScalarMappable(Normalize(0.0, max(1.0, max(leads))), "viridis")
@@ -361,8 +387,7 @@ def phase_figure(reading: AtlasReading, path: Path) -> Path:
     for column, cost in enumerate(costs):
         family_cells, lead_cells, bayes_cells = [], [], []
         for point in (p for p in reading.phase if p.cost == cost):
-            c = column_of[point.noise]
-            box = (x_edges[c], x_edges[c + 1], point.distance[0], point.distance[1])
+            box = (*axis.span(point.noise), point.distance[0], point.distance[1])
             family_cells.append((*box, colours[point.family]))
             lead_cells.append((*box, lead_scale.to_rgba(point.lead)))
             bayes_cells.append((*box, bayes_scale.to_rgba(point.bayes)))
@@ -371,9 +396,9 @@ def phase_figure(reading: AtlasReading, path: Path) -> Path:
                                   (2, bayes_cells, "Bayes policy's fitness")):
             ax = axes[row][column]
             _cells(ax, cells)
-            _mark_paper_cells(ax, with_text=row == 0)
+            _mark_paper_cells(ax, axis, with_text=row == 0)
             ax.set_title(f"{title}, monitoring cost {cost:g}", fontsize=9)
-            ax.set_xlim(x_edges[0], x_edges[-1])
+            axis.draw(ax)
             ax.set_ylim(min(lo for lo, _ in ranges), max(hi for _, hi in ranges))
         axes[2][column].set_xlabel("noise w")
     for row in axes:
@@ -399,16 +424,16 @@ def evolution_figure(reading: AtlasReading, path: Path) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(10.5, 4.8), sharey=True, layout="constrained")
     by_key = {(p.noise, p.distance): p for p in reading.evolved}
     optimum = {(p.noise, p.distance): p for p in reading.phase if p.cost == design.sim.monitor_cost}
-    x_edges = _edges(noise)
+    axis = NoiseAxis(design.noise_levels)  # the phase maps' axis, so the two can be laid side by side
     for ax, title in zip(axes, ("optimum (best tuned family's class)", "evolved winner's class, best-run share"),
                          strict=True):
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("noise w")
-        ax.set_xlim(x_edges[0], x_edges[-1])
-        ax.set_ylim(min(lo for lo, _ in ranges), max(hi for _, hi in ranges))
-    for c, w in enumerate(noise):
+        axis.draw(ax)
+        ax.set_ylim(min(lo for lo, _ in design.distance_ranges), max(hi for _, hi in design.distance_ranges))
+    for w in noise:
         for d in ranges:
-            left, right = x_edges[c], x_edges[c + 1]
+            left, right = axis.span(w)
             opt = optimum.get((w, d))
             if opt is not None:
                 _cells(axes[0], [(left, right, d[0], d[1], CLASS_COLOURS[paper.baseline_class(opt.family)])])
@@ -421,7 +446,7 @@ def evolution_figure(reading: AtlasReading, path: Path) -> Path:
             axes[1].text((left + right) / 2, sum(d) / 2, f"{point.best_share:.2f}{mark}", ha="center", va="center",
                          fontsize=7)
     for ax in axes:
-        _mark_paper_cells(ax, with_text=False)
+        _mark_paper_cells(ax, axis, with_text=False)
     axes[0].set_ylabel("start distance")
     handles = [Patch(color=CLASS_COLOURS[k], label=k) for k in (paper.PROPORTIONAL, paper.CHECK, paper.NO_MONITORING,
                                                                paper.PERIODIC)]

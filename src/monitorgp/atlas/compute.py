@@ -39,6 +39,12 @@ class AtlasProgress:
 
 
 def register(store: Store, experiment: Experiment) -> int:
+    """The atlas experiment's id. An atlas grid stored with another definition (a store written by
+    an earlier version of the atlas) is regrouped under the new one: its runs and the cached
+    yardsticks stay in the store and are reused wherever the new grid has the same points."""
+    for entry in store.experiments():
+        if entry["name"] == experiment.name and entry["definition"] != json.loads(json.dumps(experiment.definition())):
+            store.regroup_experiment(experiment.name)
     return store.register_experiment(experiment.definition(), experiment.description,
                                      [(cell.index, replicate, spec.definition()) for cell, replicate, spec in experiment.runs()])
 

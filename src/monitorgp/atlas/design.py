@@ -91,14 +91,16 @@ class AtlasDesign:
         return len(self.noise_levels) * len(self.distance_ranges) * len(self.monitor_costs)
 
 
-#: The full atlas: noise 0–5 in steps of 0.5, ten ranges of width 1.9 from 1 to 20, costs 2, 10, 20;
-#: evolution on 5 × 5 of those points at the model's cost, 3 seeds each.
+#: The full atlas: 13 noise levels from 0 to 5, finer at low noise (a first atlas in steps of 0.5
+#: put the whole change of strategy between w = 0 and 0.5) and holding the paper's 0, 0.2, 1, 3, 5;
+#: ten ranges of width 1.9 from 1 to 20; monitoring costs 2, 10, 20; evolution on 5 × 5 of those
+#: points (the paper's noise levels) at the model's cost, 3 seeds each.
 FULL = AtlasDesign(
     name="atlas",
-    noise_levels=tuple(float(w) for w in np.round(np.linspace(0.0, 5.0, 11), 6)),
+    noise_levels=(0.0, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0),
     distance_ranges=narrow_ranges(1.0, 20.0, 10),
     monitor_costs=(2.0, 10.0, 20.0),
-    evolution_noise=(0, 2, 5, 8, 10),
+    evolution_noise=(0, 2, 6, 10, 12),
     evolution_distances=(0, 2, 4, 7, 9),
     evolution_seeds=3,
 )

@@ -365,6 +365,19 @@ class Store:
                 )
         return experiment_id
 
+    def regroup_experiment(self, name: str) -> bool:
+        """Forget the experiment ``name`` as a grouping, so that a new definition can take its name;
+        its runs, their logbooks and retests, and the cached optima all stay (nothing computed is
+        lost: a new definition that needs them finds them again). Returns whether it existed."""
+        with self.transaction() as conn:
+            row = conn.execute("SELECT id FROM experiments WHERE name = ?", (name,)).fetchone()
+            if row is None:
+                return False
+            conn.execute("DELETE FROM experiment_runs WHERE experiment_id = ?", (row[0],))
+            conn.execute("DELETE FROM yardsticks WHERE experiment_id = ?", (row[0],))
+            conn.execute("DELETE FROM experiments WHERE id = ?", (row[0],))
+        return True
+
     def experiments(self) -> list[dict[str, Any]]:
         rows = self.conn.execute("SELECT id, name, definition, description, created FROM experiments ORDER BY id")
         return [{"id": r[0], "name": r[1], "definition": json.loads(r[2]), "description": r[3], "created": r[4]}
