@@ -105,19 +105,19 @@ FULL = AtlasDesign(
     evolution_seeds=3,
 )
 
-#: A small atlas for trying the command (about two minutes on two cores): 4 × 4 points per cost,
+#: A small atlas for trying the command (under two minutes on two cores): 3 × 3 points per cost,
 #: yardsticks on fewer pairs, evolution on 2 × 2 points with the quick preset's GA, 1 seed.
 QUICK = AtlasDesign(
     name="atlas-quick",
-    noise_levels=(0.0, 1.5, 3.0, 5.0),
-    distance_ranges=narrow_ranges(1.0, 17.0, 4),
+    noise_levels=(0.0, 0.5, 3.0),
+    distance_ranges=narrow_ranges(1.0, 16.0, 3),
     monitor_costs=(2.0, 10.0, 20.0),
     evolution_noise=(0, 2),
     evolution_distances=(0, 2),
     evolution_seeds=1,
     ga=load_preset("quick").ga,  # the quick preset's GA: a smaller population, fewer generations
-    train_pairs=40,
-    simulated_pairs=50,
+    train_pairs=25,
+    simulated_pairs=30,
     transfer_experiment="quick",
 )
 
