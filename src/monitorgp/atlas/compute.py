@@ -20,6 +20,7 @@ import numpy as np
 from ..experiment import Experiment, SideTask, Store
 from ..experiment.design import experiment_from_definition
 from ..experiment.runner import Progress, run_experiment
+from ..experiment.store import definition_key
 from ..language import GenomeBatch, parse_program
 from ..sim import TEST_STREAM, evaluate
 from ..yardsticks import CellYardsticks
@@ -35,7 +36,6 @@ class AtlasProgress:
 
     total: int
     done: int = 0
-    runs: Progress | None = None
 
 
 def register(store: Store, experiment: Experiment) -> int:
@@ -101,10 +101,6 @@ def transfer_task(definition: dict[str, Any]) -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- the atlas
 
-def _definition_key(definition: dict[str, Any]) -> str:
-    return json.dumps(definition, sort_keys=True)
-
-
 def pending_work(store: Store, design: AtlasDesign) -> tuple[dict[str, int], list[SideTask], int]:
     """Register the atlas's experiments; return their ids by name, the side tasks still to do
     (one per distinct yardstick definition, and the transfer task if it can be done), and the
@@ -116,7 +112,7 @@ def pending_work(store: Store, design: AtlasDesign) -> tuple[dict[str, int], lis
         experiment_id = ids[experiment.name] = register(store, experiment)
         _, missing = yardstick_study.missing_definitions(store, experiment_id, experiment, None, pairs)
         for index, (cell, definition) in missing.items():
-            key = _definition_key(definition)
+            key = definition_key(definition)
             if key not in wanted:
                 wanted[key] = (definition, [], cell.condition.distance[1])
             wanted[key][1].append((experiment_id, index))
@@ -126,12 +122,14 @@ def pending_work(store: Store, design: AtlasDesign) -> tuple[dict[str, int], lis
     if source is not None:
         definition = transfer_sources(store, *source)
         if definition is not None and store.optimum(definition) is None:
-            tasks.append(SideTask(transfer_task, (definition,), _transfer_saver(store, definition), 0.0))
+            tasks.append(SideTask(transfer_task, (definition,), _saver(store, definition, []), 0.0))
     runs_left = sum(not record.finished for _, _, record in store.experiment_runs(ids[design.evolution().name]))
     return ids, tasks, runs_left
 
 
 def _saver(store: Store, definition: dict[str, Any], targets: list[tuple[int, int]]) -> Callable[[dict], None]:
+    """Keep a result in the store's cache, and as the yardsticks of each (experiment, cell) target."""
+
     def save(data: dict) -> None:
         store.save_optimum(definition, data)
         for experiment_id, index in targets:
@@ -140,17 +138,10 @@ def _saver(store: Store, definition: dict[str, Any], targets: list[tuple[int, in
     return save
 
 
-def _transfer_saver(store: Store, definition: dict[str, Any]) -> Callable[[dict], None]:
-    def save(data: dict) -> None:
-        store.save_optimum(definition, data)
-
-    return save
-
-
 def run_atlas(store: Store, design: AtlasDesign, executor, checkpoint_every: int = 10,
               on_progress: Callable[[AtlasProgress], None] | None = None) -> dict[str, int]:
     """Compute (or finish) the atlas in ``store``; returns its experiments' ids by name."""
-    _, tasks, runs_left = pending_work(store, design)
+    ids, tasks, runs_left = pending_work(store, design)
     progress = AtlasProgress(total=len(tasks) + runs_left)
     side_done = 0
 
@@ -163,7 +154,6 @@ def run_atlas(store: Store, design: AtlasDesign, executor, checkpoint_every: int
         return SideTask(task.fn, task.args, on_done, task.distance)
 
     def on_runs(runs: Progress) -> None:
-        progress.runs = runs
         progress.done = side_done + runs.done - runs.done_at_start
         if on_progress is not None:
             on_progress(progress)
@@ -172,4 +162,4 @@ def run_atlas(store: Store, design: AtlasDesign, executor, checkpoint_every: int
     if any(task.fn is yardstick_study.yardstick_task for task in work):
         work.insert(0, SideTask(yardstick_study.warm_up, (), lambda _: None, float("inf")))
     run_experiment(store, design.evolution(), executor, checkpoint_every, on_runs, lambda _id: work)
-    return pending_work(store, design)[0]
+    return ids
