@@ -8,6 +8,7 @@ import pytest
 from monitorgp.analysis.margin import (
     best_share_error,
     cell_margins,
+    judged_shares,
     share_of_margin,
     share_standard_error,
     verdict,
@@ -15,7 +16,7 @@ from monitorgp.analysis.margin import (
 from monitorgp.experiment import Store
 from monitorgp.experiment.design import experiment_from_definition
 from monitorgp.language import GenomeBatch, parse_program
-from monitorgp.sim import TEST_STREAM, evaluate, kernel
+from monitorgp.sim import JUDGING_STREAM, TEST_STREAM, evaluate, kernel
 from monitorgp.yardsticks import CellYardsticks
 
 
@@ -59,3 +60,41 @@ def test_cell_margins_of_a_stored_study(atlas_store):
     assert counted["cells"] == len(margins)
     assert counted["best_run_reaches"] == sum(m.best_share >= 0.95 for m in margins)
     assert 0 <= counted["best_run_short_within_two_se"] <= len(margins) - counted["best_run_reaches"]
+
+
+def test_shares_judged_on_many_fresh_pairs(atlas_store):
+    db, _, source_id, _ = atlas_store
+    with Store.open(db, readonly=True) as store:
+        entry = next(e for e in store.experiments() if e["id"] == source_id)
+        experiment = experiment_from_definition(entry["definition"])
+        margins = cell_margins(store, source_id, experiment, judging_pairs=400)
+        plain = cell_margins(store, source_id, experiment, judging_pairs=0)
+        yardsticks = {i: CellYardsticks.from_dict(d) for i, d in store.yardsticks(source_id).items()}
+        runs = store.experiment_runs(source_id)
+    cells, checked = experiment.cells(), 0
+    for cell, m in zip(cells, margins, strict=True):
+        y = yardsticks[cell.index]
+        records = [r for _, _, r in sorted((t for t in runs if t[0] == cell.index), key=lambda t: t[1])]
+        # The yardsticks themselves judge to exactly 1 and 0.
+        baseline, nothing = judged_shares([y.best_baseline.program, "MAIN:\n  NOP\n"], y, experiment, cell, 400)
+        # By hand: the three programs on the judging pairs, which are not the test pairs.
+        trials = cell.condition.trials(experiment.test_seed(cell), 400, experiment.sim, stream=JUDGING_STREAM)
+        test = cell.condition.trials(experiment.test_seed(cell), 30, experiment.sim, stream=TEST_STREAM)
+        assert not np.array_equal(trials.pairs.start_x[:30], test.pairs.start_x)
+        fitness = evaluate(GenomeBatch.from_genomes([parse_program(r.best_program) for r in records]
+                                                    + [parse_program(y.best_baseline.program), parse_program("MAIN:\n  NOP\n")]),
+                           trials, experiment.sim).fitness
+        if fitness[-2] > fitness[-1]:
+            assert (baseline, nothing) == (pytest.approx(1.0), pytest.approx(0.0))
+            assert m.judged_shares == pytest.approx(list((fitness[:-2] - fitness[-1]) / (fitness[-2] - fitness[-1])))
+            checked += 1
+        best = max(range(len(records)), key=lambda k: (records[k].best_fitness, -records[k].id))
+        assert m.judged_best_share == m.judged_shares[best]
+        assert m.judged_median_share == pytest.approx(float(np.median(m.judged_shares)))
+        assert m.row()["judged_best_share"] == round(m.judged_best_share, 3)
+    assert checked >= 1
+    counted = verdict(margins)
+    assert counted["judged_best_run_reaches"] == sum(m.judged_best_share >= 0.95 for m in margins)
+    assert counted["judged_median_run_reaches"] == sum(m.judged_median_share >= 0.75 for m in margins)
+    assert all(m.judged_shares is None for m in plain) and "judged_best_run_reaches" not in verdict(plain)
+    assert "judged_best_share" not in plain[0].row()

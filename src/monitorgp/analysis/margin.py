@@ -14,6 +14,13 @@ With 30 test pairs a share is itself uncertain where the margin is small: its *s
 is that of the per-pair differences between the best run and the best tuned baseline on the same
 pairs (the baseline is re-simulated on them; the run's per-pair fitness is its stored retest),
 over the margin. It is reported beside the share; it never changes the criterion.
+
+Where the margin is a few tens of points, 30 test pairs cannot tell a program at the optimum
+from one at half of it. So each run's share is also *judged* on many fresh pairs of the cell
+(``JUDGING_PAIRS`` of their own stream, seeded by the cell's test seed; no run or tuned baseline
+sees them): the run's program, the best tuned baseline and doing nothing are simulated on the
+same pairs. The judged shares say how good the programs are; the criterion is counted on the
+test pairs, as the issue states it, and on the judging pairs beside it.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from ..yardsticks import CellYardsticks
 
 BEST_TARGET = 0.95
 MEDIAN_TARGET = 0.75
+JUDGING_PAIRS = 5000
 
 
 @dataclass(frozen=True)
@@ -42,6 +50,10 @@ class CellMargin:
     best_train: float
     best_test: float
     best_share_se: float | None = None  # standard error of best_share over the paired test pairs
+    # Each run's share judged on the judging pairs (same order as ``shares``), and the judged share
+    # of the run best by training fitness (None: not judged).
+    judged_shares: list[float] | None = None
+    judged_best_share: float | None = None
 
     @property
     def margin(self) -> float:
@@ -50,6 +62,10 @@ class CellMargin:
     @property
     def median_share(self) -> float:
         return float(np.median(self.shares))
+
+    @property
+    def judged_median_share(self) -> float | None:
+        return None if self.judged_shares is None else float(np.median(self.judged_shares))
 
     @property
     def gap(self) -> float:
@@ -64,6 +80,10 @@ class CellMargin:
             "best_share_se": None if self.best_share_se is None else round(self.best_share_se, 3),
             "median_share": round(self.median_share, 3), "train_test_gap": round(self.gap, 1),
             "shares": [round(s, 3) for s in self.shares],
+            **({} if self.judged_shares is None else {
+                "judged_best_share": round(self.judged_best_share, 3),
+                "judged_median_share": round(self.judged_median_share, 3),
+                "judged_shares": [round(s, 3) for s in self.judged_shares]}),
         }
 
 
@@ -97,8 +117,30 @@ def best_share_error(store: Store, record, yardsticks: CellYardsticks, experimen
     return share_standard_error(np.array(evolved), baseline, yardsticks.best_baseline.test_fitness - yardsticks.nothing)
 
 
-def cell_margins(store: Store, experiment_id: int, experiment: Experiment) -> list[CellMargin]:
-    """Per cell with yardsticks and at least one finished run, the shares of its runs."""
+def judged_shares(programs: list[str], yardsticks: CellYardsticks, experiment: Experiment, cell,
+                  pairs: int = JUDGING_PAIRS) -> list[float]:
+    """The share of the margin of each program, judged on ``pairs`` judging pairs of the cell:
+    (program − doing nothing) / (best tuned baseline − doing nothing), all on the same pairs."""
+    from .. import strategies
+    from ..language import GenomeBatch, parse_program
+    from ..sim import JUDGING_STREAM, evaluate
+
+    language = experiment.sim.language
+    genomes = [parse_program(text, "program", language) for text in programs]
+    genomes += [parse_program(yardsticks.best_baseline.program, "best tuned baseline", language),
+                strategies.load("nothing")]
+    trials = cell.condition.trials(experiment.test_seed(cell), pairs, experiment.sim, stream=JUDGING_STREAM)
+    fitness = evaluate(GenomeBatch.from_genomes(genomes), trials, experiment.sim).fitness
+    evolved, baseline, nothing = fitness[:-2], fitness[-2], fitness[-1]
+    if baseline - nothing <= 0:  # as share_of_margin: nothing to gain, so not worse is everything
+        return [1.0 if f >= nothing else 0.0 for f in evolved]
+    return [float(f) for f in (evolved - nothing) / (baseline - nothing)]
+
+
+def cell_margins(store: Store, experiment_id: int, experiment: Experiment,
+                 judging_pairs: int = JUDGING_PAIRS) -> list[CellMargin]:
+    """Per cell with yardsticks and at least one finished run, the shares of its runs (judged on
+    ``judging_pairs`` fresh pairs as well, unless 0)."""
     yardsticks = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
     runs: dict[int, list] = {}
     for index, replicate, record in store.experiment_runs(experiment_id):
@@ -111,11 +153,14 @@ def cell_margins(store: Store, experiment_id: int, experiment: Experiment) -> li
         if y is None or not records:
             continue
         best = max(records, key=lambda r: (r.best_fitness, -r.id))
+        judged = (judged_shares([r.best_program for r in records], y, experiment, cell, judging_pairs)
+                  if judging_pairs else None)
         out.append(CellMargin(
             condition=cell.condition, nothing=y.nothing, best_baseline=y.best_baseline.test_fitness,
             best_family=y.best_baseline.family, shares=[share_of_margin(r.test_fitness, y) for r in records],
             best_share=share_of_margin(best.test_fitness, y), best_train=best.best_fitness, best_test=best.test_fitness,
             best_share_se=best_share_error(store, best, y, experiment, cell),
+            judged_shares=judged, judged_best_share=None if judged is None else judged[records.index(best)],
         ))
     return out
 
@@ -134,4 +179,8 @@ def verdict(margins: list[CellMargin], best_target: float = BEST_TARGET,
         # the target by less than two standard errors of its share (the test pairs cannot tell).
         "best_run_short_within_two_se": sum(m.best_share < best_target and m.best_share_se is not None
                                             and best_target - m.best_share < 2 * m.best_share_se for m in margins),
+        # The same two counts with every share judged on the judging pairs (beside, never instead).
+        **({} if not margins or any(m.judged_shares is None for m in margins) else {
+            "judged_best_run_reaches": sum(m.judged_best_share >= best_target for m in margins),
+            "judged_median_run_reaches": sum(m.judged_median_share >= median_target for m in margins)}),
     }

@@ -21,7 +21,7 @@ from ..language import parse_program
 from ..sim import TEST_STREAM, trace
 from . import figures, paper
 from .atlas import atlas_html, read_atlas, stored_design, summary_lines, write_atlas_figures
-from .margin import best_share_error, share_of_margin
+from .margin import JUDGING_PAIRS, cell_margins, share_of_margin
 from .stats import Anova, Hypothesis, hypotheses, two_way_anova
 from .strategy import FAMILIES as STRATEGY_FAMILIES
 from .strategy import StrategyReading, read_strategy
@@ -42,6 +42,8 @@ class StudyAnalysis:
     yardsticks: dict[int, Any] = field(default_factory=dict)  # cell index → CellYardsticks (if computed)
     atlas: Any = None  # the store's strategy atlas (analysis.atlas.AtlasReading), if it holds one
     share_errors: dict[int, float | None] = field(default_factory=dict)  # cell → s.e. of the best run's share
+    # cell → (best run's, median run's) share of the margin judged on the judging pairs (analysis.margin)
+    judged: dict[int, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def missing(self) -> list[CellSummary]:
@@ -100,13 +102,15 @@ def analyse_study(store: Store, experiment_id: int, experiment: Experiment) -> S
     from ..yardsticks import CellYardsticks
 
     yardsticks = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
-    share_errors = {c.index: best_share_error(store, store.run_by_id(c.best_run_id), yardsticks[c.index], experiment,
-                                              by_index[c.index])
-                    for c in cells if c.best_run_id is not None and c.index in yardsticks}
+    share_errors, judged = {}, {}
+    for margin in cell_margins(store, experiment_id, experiment):
+        index = next(c.index for c in cells if c.condition == margin.condition)
+        share_errors[index] = margin.best_share_se
+        judged[index] = (margin.judged_best_share, margin.judged_median_share)
     design = stored_design(store)
     atlas = read_atlas(store, design) if design is not None else None
     return StudyAnalysis(experiment, cells, strategies, runs, curves, anova, note, hypotheses(runs), traces, yardsticks,
-                         atlas, share_errors)
+                         atlas, share_errors, judged)
 
 
 # ----------------------------------------------------------------------------- output
@@ -232,7 +236,7 @@ FAMILY_NOTE = ("Every finished run's best program, read on the cell's test pairs
 
 
 YARDSTICK_HEADER = ["cell", "nothing", "best baseline", "evolved", "Bayes policy", "Bayes gap ≤", "clairvoyant",
-                    "evolved share", "margin: best run", "margin: median run", "train − test"]
+                    "evolved share", "margin: best run", "margin: median run", "judged: best / median", "train − test"]
 
 
 def _error(se: float | None) -> str:
@@ -251,11 +255,13 @@ def _yardstick_rows(study: StudyAnalysis) -> list[list[str]]:
         median = (float(np.median([share_of_margin(t, y) for t in c.test_fitness_runs]))
                   if c.test_fitness_runs else None)
         gap = c.train_fitness - c.test_fitness if c.test_fitness is not None and c.train_fitness is not None else None
+        judged = study.judged.get(c.index)
         rows.append([c.condition.label(), _num(y.nothing), f"{_num(best.test_fitness)} ({best.family})",
                      _num(c.test_fitness), _num(y.bayes), _num(y.bounds.gap, 0), _num(y.clairvoyant),
                      "–" if share is None else f"{100 * share:.0f}%",
                      "–" if margin is None else f"{100 * margin:.0f}%" + _error(study.share_errors.get(c.index)),
-                     "–" if median is None else f"{100 * median:.0f}%", _num(gap)])
+                     "–" if median is None else f"{100 * median:.0f}%",
+                     "–" if judged is None else f"{100 * judged[0]:.0f}% / {100 * judged[1]:.0f}%", _num(gap)])
     return rows
 
 
@@ -266,8 +272,10 @@ YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseli
                   "information-relaxation bound); and the clairvoyant bound no program can beat. The evolved share "
                   "is (evolved − nothing) / (Bayes − nothing); the margin shares are (evolved − nothing) / (best "
                   "baseline − nothing) for the best run (± one standard error of the per-pair differences from the "
-                  "best baseline on the same test pairs) and the median over the cell's runs; train − test is the "
-                  "best run's training fitness minus its test fitness.")
+                  "best baseline on the same test pairs) and the median over the cell's runs; 'judged' are the same "
+                  f"two shares measured on {JUDGING_PAIRS} fresh pairs of the cell that no run or baseline saw (the "
+                  "program, the best baseline and doing nothing on the same pairs: 30 test pairs cannot tell 95% of "
+                  "a small margin from 50%); train − test is the best run's training fitness minus its test fitness.")
 
 
 FAMILY_HEADER = ["cell", "runs", *STRATEGY_FAMILIES]

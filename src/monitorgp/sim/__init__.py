@@ -21,6 +21,7 @@ from .params import (
     model,
 )
 from .world import (
+    JUDGING_STREAM,
     TEST_STREAM,
     TRAIN_STREAM,
     Condition,
@@ -41,6 +42,7 @@ __all__ = [
     "STORED_BASE",
     "END_REASONS",
     "MEASURE_NAMES",
+    "JUDGING_STREAM",
     "TEST_STREAM",
     "TRAIN_STREAM",
     "Condition",

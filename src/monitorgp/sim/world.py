@@ -25,9 +25,12 @@ from .params import DEFAULT_PARAMS, SimParams
 _PAIRS_DOMAIN = 1
 _NOISE_DOMAIN = 2
 
-#: Stream numbers: training pairs of a run, and test pairs of a condition.
+#: Stream numbers: training pairs of a run, and test pairs of a condition. (Stream 2 is the
+#: yardsticks' simulated pairs.) Judging pairs: many fresh pairs of a condition on which the
+#: analysis measures a program's share of the margin precisely; no run or tuned baseline sees them.
 TRAIN_STREAM = 0
 TEST_STREAM = 1
+JUDGING_STREAM = 3
 
 _SQRT_HALF = np.sqrt(0.5)
 #: Unit vectors of the 8 headings (index = heading).
