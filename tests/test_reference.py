@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from monitorgp.evolve import CALIBRATED, PAPER_LITERAL
+from monitorgp.evolve import CALIBRATED_V1, PAPER_LITERAL
 from monitorgp.experiment import RunSpec
 from monitorgp.experiment.runs import advance, retest
 from monitorgp.language import GenomeBatch, format_program, parse_program, random_batch
@@ -29,7 +29,8 @@ REFERENCE = json.loads((Path(__file__).parent / "data" / "reference_results.json
 
 @pytest.mark.parametrize("run", REFERENCE["runs"], ids=lambda r: f"{r['model']}-{r['noise']}-{r['distance']}")
 def test_a_stored_run_is_reproduced_exactly(run):
-    base = CALIBRATED if run["ga_settings"] == "calibrated" else PAPER_LITERAL
+    # "calibrated" when the reference was made: today's calibrated-v1.
+    base = CALIBRATED_V1 if run["ga_settings"] == "calibrated" else PAPER_LITERAL
     spec = RunSpec(Condition(run["noise"], tuple(run["distance"])), run["seed"], replace(base, **run["overrides"]),
                    MODELS[run["model"]], test_seed=run["test_seed"])
     result = advance(spec, None, None)

@@ -2,7 +2,8 @@
 
 The defaults are the *calibrated* settings, chosen by experiment (docs/calibration.md) because
 with the paper's settings evolution does not find proportional reduction. The paper's values stay
-reachable as :data:`PAPER_LITERAL` ("paper-literal"); each calibrated default says what it was.
+reachable as :data:`PAPER_LITERAL` ("paper-literal"), and the calibrated settings before issue
+15's search work as :data:`CALIBRATED_V1` ("calibrated-v1"); each calibrated default says what it was.
 """
 
 from __future__ import annotations
@@ -43,7 +44,9 @@ class GAParams:
     max_crossover_rate: float = 0.5
     stagnation_limit: int = 300  # stop after this many generations without improvement (paper: 120)
     max_generations: int = 1000
-    training_pairs: int = 60  # fixed for the run (paper: 15)
+    # Fixed for the run (paper: 15; calibrated-v1: 60). 120: with 60 the best of a run fits its
+    # pairs (train − test gaps of 50–100 in the noisy cells) and stops reading too early at w = 0.
+    training_pairs: int = 120
     test_pairs: int = 30
     training_noise: Literal["fixed", "resample"] = "fixed"
     # Relative weights of the mutation kinds: replace the command, raise/lower one operand,
@@ -66,7 +69,8 @@ class GAParams:
     # closeness · max(exp(−d/model scale), a · exp(−d/training_closeness_scale)), so a path that
     # ends far away still earns something (what shaping is for) while the trade between the last
     # steps and their energy stays the model's (0: the flatter reward everywhere, as before).
-    training_tail_weight: float = field(default=0.0, metadata=added_later(0.0))
+    # (calibrated-v1: 0, the flatter reward everywhere.)
+    training_tail_weight: float = field(default=0.5, metadata=added_later(0.0))
     # At the end, pick the run's result among its final elite by fitness on this many pairs of
     # its training stream (0: the best by training fitness, as in the paper).
     final_selection_pairs: int = 300
@@ -78,8 +82,9 @@ class GAParams:
     # Quality diversity: keep an archive of the best genome seen in each cell of a grid of generic
     # behaviour descriptors (evolve.archive: readings per trial, share of the distance moved by a
     # reading, trials ended by a STOP); this share of each generation's offspring descends from
-    # archive members drawn uniformly among the filled cells, the rest from tournaments (0: no archive).
-    archive_share: float = field(default=0.0, metadata=added_later(0.0))
+    # archive members drawn uniformly among the filled cells, the rest from tournaments (0: no
+    # archive, as in calibrated-v1).
+    archive_share: float = field(default=0.2, metadata=added_later(0.0))
     # Islands: the population splits into this many equal demes, each with its own elite,
     # tournaments, crossover and mutation; every migration_interval generations the
     # `migrants` best of each island replace the worst of the next one (a ring). Separate
@@ -187,6 +192,10 @@ class GAParams:
 
 CALIBRATED = GAParams()
 
+#: The calibrated settings before issue 15 (docs/calibration.md): 60 training pairs, the flatter
+#: shaped reward everywhere, no behaviour archive.
+CALIBRATED_V1 = GAParams(training_pairs=60, training_tail_weight=0.0, archive_share=0.0)
+
 #: The paper's GA exactly (SPEC §6): mutation 1/500, 15 fixed training pairs, stop after 120
 #: stagnant generations, the four original mutation kinds, uniform random commands, no shaping,
 #: no niche.
@@ -197,4 +206,4 @@ PAPER_LITERAL = GAParams(
 )
 
 #: Named GA settings (``--ga-settings``, ``ga_settings`` in experiment files).
-GA_SETTINGS = {"calibrated": CALIBRATED, "paper-literal": PAPER_LITERAL}
+GA_SETTINGS = {"calibrated": CALIBRATED, "calibrated-v1": CALIBRATED_V1, "paper-literal": PAPER_LITERAL}
