@@ -337,6 +337,19 @@ def test_paper_literal_settings_are_spec_section_6():
     assert P.reading_niche_fraction == 0
 
 
+def test_paper_literal_holds_every_added_setting_at_its_neutral_value():
+    # Stored definitions leave out settings at their neutral value and are read on top of
+    # PAPER_LITERAL: a default changed later must not leak into it.
+    from dataclasses import fields
+
+    from monitorgp.evolve import PAPER_LITERAL
+
+    added = [f for f in fields(GAParams) if "neutral" in f.metadata]
+    assert len(added) >= 6
+    for f in added:
+        assert getattr(PAPER_LITERAL, f.name) == f.metadata["neutral"], f.name
+
+
 def test_calibrated_settings_are_deterministic_and_resumable():
     from monitorgp.evolve import CALIBRATED
 
@@ -365,7 +378,7 @@ def test_final_selection_picks_the_elite_member_best_on_more_training_pairs_by_t
                           problem.sim).fitness
     assert chosen.best_fitness == pytest.approx(max(candidates.max(), evaluate(plain.best_genome, wide, problem.sim).fitness[0]))
     assert chosen.best_fitness == pytest.approx(evaluate(chosen.best_genome, wide, problem.sim).fitness[0])
-    shaped = evaluate(chosen.best_genome, wide, problem.training_sim).fitness[0]
+    shaped = problem.score(GenomeBatch.from_genomes([chosen.best_genome]), wide, shaped=True)[0][0]
     assert shaped != pytest.approx(chosen.best_fitness)
     again = evolve(CONDITION, 4, params, checkpoint=chosen.state)  # finished: selecting again changes nothing
     assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness
@@ -523,8 +536,8 @@ def test_islands_keep_their_own_elite_and_migrants_replace_the_next_islands_wors
             migrations += 1
         state = new
     assert migrations == 4
-    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.training_sim)
-    assert np.array_equal(fresh.fitness, state.fitness)  # carried and migrated fitness = a fresh evaluation
+    fresh, _ = problem.score(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), shaped=True)
+    assert np.array_equal(fresh, state.fitness)  # carried and migrated fitness = a fresh evaluation
 
 
 def test_islands_are_deterministic_and_resumable_and_differ_from_one_population():
@@ -594,8 +607,8 @@ def test_shaping_ends_after_its_patience_and_the_search_goes_on_under_the_models
     assert switched is not None and state.shaping_ended
     fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.sim)
     assert np.array_equal(fresh.fitness, state.fitness)  # the model's fitness, not the shaped reward
-    shaped = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.training_sim)
-    assert not np.array_equal(shaped.fitness, state.fitness)
+    shaped, _ = problem.score(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), shaped=True)
+    assert not np.array_equal(shaped, state.fitness)
 
 
 def test_a_run_that_ends_shaping_resumes_exactly_and_the_setting_is_neutral_when_unset():
@@ -671,12 +684,13 @@ def test_a_run_with_an_archive_keeps_it_exact_and_resumes():
     assert len(archive.filled) >= 3
     filled = archive.filled
     problem = Problem(CONDITION, 4, ARCHIVED)
-    fresh = evaluate(GenomeBatch.uniform(archive.commands[filled], archive.pointers[filled]), problem.fixed_trials(),
-                     problem.training_sim)
-    assert np.array_equal(fresh.fitness, archive.fitness[filled])  # each member's fitness, and
+    fitness, fresh = problem.score(GenomeBatch.uniform(archive.commands[filled], archive.pointers[filled]),
+                                   problem.fixed_trials(), shaped=True)
+    assert np.array_equal(fitness, archive.fitness[filled])  # each member's fitness, and
     assert np.array_equal(behaviour_cells(fresh.measures), filled)  # each in its own cell
-    population = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.training_sim)
-    assert np.array_equal(population.fitness, state.fitness)
+    fitness, population = problem.score(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(),
+                                        shaped=True)
+    assert np.array_equal(fitness, state.fitness)
     assert np.array_equal(behaviour_cells(population.measures), state.cells)
     for cell in filled:  # no member of the last population beats its cell's archive member
         assert state.fitness[state.cells == cell].max(initial=-np.inf) <= archive.fitness[cell]

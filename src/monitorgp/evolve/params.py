@@ -198,12 +198,14 @@ CALIBRATED_V1 = GAParams(training_pairs=60, training_tail_weight=0.0, archive_sh
 
 #: The paper's GA exactly (SPEC §6): mutation 1/500, 15 fixed training pairs, stop after 120
 #: stagnant generations, the four original mutation kinds, uniform random commands, no shaping,
-#: no niche.
+#: no niche. It holds every added-later setting at its neutral value, whatever today's default:
+#: stored definitions are read on top of it (config.added_later).
 PAPER_LITERAL = GAParams(
     mutation_rate=1 / 500, stagnation_limit=120, training_pairs=15, opcode_weight=0.0, insert_weight=0.0,
     delete_weight=0.0, eva3_share=0.25, training_closeness_scale=None, final_selection_pairs=0,
-    reading_niche_fraction=0.0,
+    reading_niche_fraction=0.0, training_tail_weight=0.0, archive_share=0.0,
 )
+
 
 #: Named GA settings (``--ga-settings``, ``ga_settings`` in experiment files).
 GA_SETTINGS = {"calibrated": CALIBRATED, "calibrated-v1": CALIBRATED_V1, "paper-literal": PAPER_LITERAL}
