@@ -1,7 +1,7 @@
 """Model sensitivity: how the tuned strategy families rank in every cell under model variants.
 
 For each model variant (SimParams overrides of the ``small-obstacle`` model, with which
-docs/results/sensitivity.md was made) and each cell of the paper grid, every baseline family of
+docs/results-small-obstacle/sensitivity.md was made) and each cell of the paper grid, every baseline family of
 ``monitorgp.yardsticks.baselines`` is tuned on training pairs and scored on test pairs, with doing
 nothing beside them. Superseded for choosing the model by ``monitorgp model-select``, which
 counts the agreement with Table 1 by one rule, races close candidates on fresh pairs and keeps
