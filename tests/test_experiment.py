@@ -98,10 +98,12 @@ def test_paper_preset_is_the_paper_grid_with_the_calibrated_ga():
 def test_the_replication_sensitivity_experiment_is_the_paper_grid_with_a_larger_obstacle():
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "obstacle3" / "experiment.toml"
+    from monitorgp.evolve import CALIBRATED_V1
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results-small-obstacle" / "obstacle3" / "experiment.toml"
     sensitivity, paper = parse_experiment(path.read_text(), str(path), "obstacle3"), load_preset("paper")
-    assert (sensitivity.noise_levels, sensitivity.distance_ranges, sensitivity.ga) == (
-        paper.noise_levels, paper.distance_ranges, paper.ga)
+    assert (sensitivity.noise_levels, sensitivity.distance_ranges) == (paper.noise_levels, paper.distance_ranges)
+    assert sensitivity.ga == CALIBRATED_V1  # the calibrated GA of its day
     # It was run when the small-obstacle model was the default: only the obstacle's size differs from it.
     from dataclasses import replace
 
