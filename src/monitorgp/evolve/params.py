@@ -44,8 +44,8 @@ class GAParams:
     max_crossover_rate: float = 0.5
     stagnation_limit: int = 300  # stop after this many generations without improvement (paper: 120)
     max_generations: int = 1000
-    # Fixed for the run (paper: 15; calibrated-v1: 60). 120: with 60 the best of a run fits its
-    # pairs (train − test gaps of 50–100 in the noisy cells) and stops reading too early at w = 0.
+    # Fixed for the run (paper: 15; calibrated-v1: 60). 120: with 60, at w = 0 and long range the
+    # winners stop reading too early, and the median run falls short in more cells (docs/calibration.md).
     training_pairs: int = 120
     test_pairs: int = 30
     training_noise: Literal["fixed", "resample"] = "fixed"
