@@ -107,7 +107,7 @@ def make_objective(args: argparse.Namespace, store: Store, executor, fixed: dict
 def requeue_interrupted(study: optuna.Study) -> None:
     """Trials a kill left running: marked failed, their settings queued to run again first."""
     for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        study._storage.set_trial_state_values(trial._trial_id, optuna.trial.TrialState.FAIL)
+        study.tell(trial.number, state=optuna.trial.TrialState.FAIL)
         study.enqueue_trial(trial.params, skip_if_exists=False)
 
 
