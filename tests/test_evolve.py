@@ -383,6 +383,30 @@ def test_final_selection_picks_the_elite_member_best_on_more_training_pairs_by_t
     again = evolve(CONDITION, 4, params, checkpoint=chosen.state)  # finished: selecting again changes nothing
     assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness
 
+def test_unseen_final_selection_scores_the_elite_only_on_pairs_the_search_never_saw():
+    from monitorgp.evolve import CALIBRATED
+
+    params = replace(CALIBRATED, population=60, max_generations=15, training_pairs=15, final_selection_pairs=100,
+                     final_selection_unseen=True)
+    plain = evolve(CONDITION, 4, replace(params, final_selection_pairs=0))
+    chosen = evolve(CONDITION, 4, params)
+    assert [r.deterministic() for r in chosen.logbook] == [r.deterministic() for r in plain.logbook]
+    unseen = CONDITION.trials(4, 100, first=15)
+    training = CONDITION.trials(4, 15)
+    assert not np.any(np.isin(unseen.pairs.start_x, training.pairs.start_x))  # really other pairs
+    sim = Problem(CONDITION, 4, params).sim
+    top = np.argsort(-plain.state.fitness, kind="stable")[: params.elite_count]
+    candidates = evaluate(GenomeBatch.uniform(plain.state.commands[top], plain.state.pointers[top]), unseen, sim).fitness
+    best = max(candidates.max(), evaluate(plain.best_genome, unseen, sim).fitness[0])
+    assert chosen.best_fitness == pytest.approx(best)
+    assert chosen.best_fitness == pytest.approx(evaluate(chosen.best_genome, unseen, sim).fitness[0])
+    # the score differs from the one on the pairs that begin with the training pairs (the former default)
+    mixed = evolve(CONDITION, 4, replace(params, final_selection_unseen=False))
+    assert mixed.best_fitness != pytest.approx(chosen.best_fitness)
+    again = evolve(CONDITION, 4, params, checkpoint=chosen.state)
+    assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness
+
+
 
 def test_reading_niche_keeps_the_best_reading_driven_genomes_beside_the_elite():
     from monitorgp.evolve import CALIBRATED

@@ -451,8 +451,9 @@ def final_selection(problem: Problem, state: GAState) -> GAState:
     Scores on the run's few training pairs flatter the programs that happen to fit them; among
     runs, the one picked by training fitness is then often the one that fits its pairs best, not
     the best program (a winner's curse). So at the end the elite and the best genome so far are
-    scored on more pairs of the run's training stream (the training pairs first, then fresh ones),
-    and the best there, with that score, is the run's result. The score is the model's fitness,
+    scored on more pairs of the run's training stream (the training pairs first, then fresh ones;
+    with ``final_selection_unseen``, fresh ones only), and the best there, with that score, is the
+    run's result. The score is the model's fitness,
     not the shaped training reward (``training_closeness_scale``): shaping helps the search find
     a way to the goal, but the result is judged, as in the retest, by the fitness of SPEC §5.
     Deterministic and idempotent.
@@ -461,7 +462,10 @@ def final_selection(problem: Problem, state: GAState) -> GAState:
     top = np.argsort(-state.fitness, kind="stable")[: max(1, p.elite_count * p.islands)]
     commands = np.concatenate([state.best_commands[None], state.commands[top]])
     pointers = np.concatenate([state.best_pointers[None], state.pointers[top]])
-    trials = problem.condition.trials(problem.seed, max(p.final_selection_pairs, p.training_pairs), problem.sim)
+    if p.final_selection_unseen:
+        trials = problem.condition.trials(problem.seed, p.final_selection_pairs, problem.sim, first=p.training_pairs)
+    else:
+        trials = problem.condition.trials(problem.seed, max(p.final_selection_pairs, p.training_pairs), problem.sim)
     scores = evaluate(GenomeBatch.uniform(commands, pointers), trials, problem.sim, problem.threads).fitness
     best = int(np.argmax(scores))
     return replace(state, best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),

@@ -74,6 +74,12 @@ class GAParams:
     # At the end, pick the run's result among its final elite by fitness on this many pairs of
     # its training stream (0: the best by training fitness, as in the paper).
     final_selection_pairs: int = 300
+    # Whether those pairs are all unseen by the search (the training stream's pairs after the
+    # training pairs) or begin with the training pairs themselves (False, as before issue 15).
+    # Scores on the pairs a program was fitted to flatter it, and the run's result with its score
+    # is what picks the cell's best run: on pairs the run never trained on, that score is an
+    # honest estimate, and the choice among runs is not a choice of the best-fitted one.
+    final_selection_unseen: bool = field(default=False, metadata=added_later(False))
     # Shaping ends: after this many generations without improvement under the shaped training
     # reward, the population is re-scored by the model's own fitness and the search goes on
     # under it, stagnation counted afresh (None: shaped to the end). The shaped reward helps the
