@@ -34,6 +34,7 @@ from monitorgp.language import (
     format_program,
     random_batch,
 )
+from monitorgp.config import to_dict
 from monitorgp.sim import TEST_STREAM, Condition, evaluate
 
 CONDITION = Condition(0.2, (2.0, 10.0))
@@ -509,13 +510,20 @@ def test_genomes_with_equal_behaviour_keys_have_equal_measures():
     assert same > 100  # many mutations land in dead code: the test has cases to check
 
 
-def test_cached_fitness_is_the_fitness_a_fresh_evaluation_gives():
-    params = replace(CALIBRATED, population=150, max_generations=25, final_selection_pairs=0)
+@pytest.mark.parametrize("selection", ["tournament", "lexicase"])
+def test_cached_fitness_is_the_fitness_a_fresh_evaluation_gives(selection):
+    params = replace(CALIBRATED, population=150, max_generations=25, final_selection_pairs=0, selection=selection)
     result = evolve(CONDITION, 21, params)
     state = result.state
-    fresh, reading_driven, cells = Problem(CONDITION, 21, params).fitness(state.commands, state.pointers, state.generation)
-    assert np.array_equal(state.fitness, fresh) and np.array_equal(state.reading_driven, reading_driven)
-    assert np.array_equal(state.cells, cells)
+    fresh = Problem(CONDITION, 21, params).fitness(state.commands, state.pointers, state.generation)
+    assert np.array_equal(state.fitness, fresh.fitness) and np.array_equal(state.reading_driven, fresh.reading_driven)
+    assert np.array_equal(state.cells, fresh.cells)
+    if selection == "lexicase":  # the per-trial rewards lexicase chooses by are cached the same way
+        assert state.case_scores.shape == (params.population, params.training_pairs)
+        assert np.array_equal(state.case_scores, fresh.cases)
+        assert np.allclose(state.case_scores.mean(axis=1), state.fitness)
+    else:
+        assert state.case_scores is None
     saved = [row.evaluations for row in result.logbook[1:]]
     assert sum(saved) < (params.population - params.elite_count) * 25  # something was saved
 
@@ -775,3 +783,75 @@ def test_the_calibrated_search_finds_a_reading_strategy_better_than_any_blind_ap
     evolved = evaluate(best.best_genome, test)
     assert (evolved.measure("readings")[0] >= 1).mean() >= 0.8, format_program(best.best_genome)
     assert evolved.fitness[0] >= blind.test_fitness + 50, (format_program(best.best_genome), blind.test_fitness)
+
+
+def _lexicase_reference(rng, cases, count):
+    """ε-lexicase written plainly, drawing as evolve.operators.lexicase does."""
+    n, m = cases.shape
+    epsilon = np.median(np.abs(cases - np.median(cases, axis=0)), axis=0)
+    chosen = []
+    for _ in range(count):
+        pool, order = list(range(n)), list(range(m))
+        k = 0
+        while len(pool) > 1 and k < m:
+            j = k + int(rng.integers(0, m - k))
+            order[k], order[j] = order[j], order[k]
+            case = order[k]
+            k += 1
+            best = max(cases[i, case] for i in pool)
+            pool = [i for i in pool if cases[i, case] >= best - epsilon[case]]
+        chosen.append(pool[int(rng.integers(0, len(pool)))] if len(pool) > 1 else pool[0])
+    return np.array(chosen)
+
+
+def test_lexicase_keeps_specialists_a_tournament_on_the_mean_would_drop():
+    from monitorgp.evolve.operators import case_epsilon, lexicase
+
+    # 0 and 1 are each far best on half the trials; 2 is a generalist with the best mean; the rest
+    # are worse everywhere. Lexicase never picks the generalist nor the rest, a tournament mostly does.
+    cases = np.full((8, 6), 0.0)
+    cases[0, :3], cases[1, 3:] = 100.0, 100.0
+    cases[2] = 60.0
+    cases[3:] = np.arange(5)[:, None] * 0.1
+    assert cases[2].mean() > cases[0].mean()
+    chosen = lexicase(np.random.default_rng(1), cases, 2000)
+    assert set(np.unique(chosen)) == {0, 1}
+    assert 0.4 < np.mean(chosen == 0) < 0.6
+    assert np.mean(tournament(np.random.default_rng(1), cases.mean(axis=1), 2000, 2) == 2) > 0.2
+    assert np.allclose(case_epsilon(cases), np.median(np.abs(cases - np.median(cases, axis=0)), axis=0))
+    # within ε of the best a case keeps everyone: a column of equal scores decides nothing
+    flat = np.vstack([np.full(6, 5.0), np.full(6, 5.0)])
+    assert set(np.unique(lexicase(np.random.default_rng(2), flat, 200))) == {0, 1}
+
+
+def test_lexicase_draws_as_a_plain_reference_does():
+    from monitorgp.evolve.operators import lexicase
+
+    cases = np.random.default_rng(7).normal(size=(50, 12)).round(1)  # ties and near-ties on purpose
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    assert np.array_equal(lexicase(a, cases, 300), _lexicase_reference(b, cases, 300))
+    assert a.random() == b.random()  # and leaves the generator where the reference does
+
+
+LEXICASE = replace(CALIBRATED, population=80, max_generations=16, training_pairs=15, selection="lexicase",
+                   islands=2, archive_share=0.2, shaping_patience=2)
+
+
+def test_lexicase_runs_are_deterministic_resumable_and_differ_from_tournament_runs():
+    a = evolve(CONDITION, 12, LEXICASE, threads=1)
+    b = evolve(CONDITION, 12, LEXICASE, threads=2)
+    assert [r.deterministic() for r in a.logbook] == [r.deterministic() for r in b.logbook]
+    assert a.best_genome == b.best_genome
+    assert a.state.shaping_ended  # the re-scoring at the end of shaping keeps the cases too
+    problem = Problem(CONDITION, 12, LEXICASE)
+    fresh = problem.fitness(a.state.commands, a.state.pointers, a.state.generation, shaped=False)
+    assert np.array_equal(a.state.case_scores, fresh.cases)
+    piece = evolve(CONDITION, 12, LEXICASE, max_new_generations=6)
+    rest = evolve(CONDITION, 12, LEXICASE, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in a.logbook]
+    assert rest.best_genome == a.best_genome
+    plain = evolve(CONDITION, 12, replace(LEXICASE, selection="tournament"))
+    assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in a.logbook]
+    assert "selection" not in to_dict(replace(LEXICASE, selection="tournament"))  # neutral: stored keys unchanged
+    with pytest.raises(ValueError, match="selection"):
+        replace(CALIBRATED, selection="roulette")

@@ -16,13 +16,14 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
 from ..language import Genome, GenomeBatch, behaviour_keys
 from ..sim import DEFAULT_PARAMS, TRAIN_STREAM, Condition, SimParams, Trials, evaluate
 from .archive import Archive, behaviour_cells
-from .operators import crossover, initial_population, mutate, tournament
+from .operators import crossover, initial_population, lexicase, mutate, tournament
 from .params import CALIBRATED, GAParams
 from .state import GAState, LogRow
 
@@ -33,6 +34,18 @@ RESAMPLE_BASE = 1_000_000
 CHAMPION_POOL = 8
 
 Evaluator = Callable[[GenomeBatch, Trials], np.ndarray]
+
+
+class Scored(NamedTuple):
+    """What the GA keeps of each evaluated genome, one row per genome."""
+
+    fitness: np.ndarray  # training fitness
+    reading_driven: np.ndarray  # share of trials moved by a reading (GAState.reading_driven)
+    cells: np.ndarray  # behaviour cell (evolve.archive)
+    cases: np.ndarray | None  # training reward per trial, for lexicase selection (None: not kept)
+
+    def rows(self, index) -> Scored:
+        return Scored(*(None if v is None else v[index] for v in self))
 
 
 def generation_rng(seed: int, generation: int) -> np.random.Generator:
@@ -85,23 +98,28 @@ class Problem:
 
     def score(self, batch: GenomeBatch, trials: Trials, shaped: bool):
         """(training fitness, evaluation) of each genome of ``batch`` on ``trials``."""
+        fitness, _, result = self._scores(batch, trials, shaped)
+        return fitness, result
+
+    def _scores(self, batch: GenomeBatch, trials: Trials, shaped: bool):
+        """(training fitness, training reward per trial, evaluation) of each genome."""
         result = evaluate(batch, trials, self.sim_of(shaped), self.threads)
         weight, scale = self.params.training_tail_weight, self.params.training_closeness_scale
         if not shaped or weight == 0 or scale is None:
-            return result.fitness, result
+            return result.fitness, result.measure("fitness"), result
         sim = self.sim
         distance = result.measure("final_distance")
         closeness = np.maximum(np.exp(-distance / sim.closeness_scale), weight * np.exp(-distance / scale))
         trial = (sim.base_reward + sim.closeness_reward * closeness - result.measure("energy")
                  - sim.hit_penalty * result.measure("hits"))
-        return trial.mean(axis=1), result
+        return trial.mean(axis=1), trial, result
 
-    def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int,
-                shaped: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(training fitness, share of trials moved by a reading, behaviour cell) of each genome:
-        see GAState.reading_driven and evolve.archive."""
-        fitness, result = self.score(GenomeBatch.uniform(commands, pointers), self.training_trials(generation), shaped)
-        return fitness, (result.measure("pr_distance") > 0).mean(axis=1), behaviour_cells(result.measures)
+    def fitness(self, commands: np.ndarray, pointers: np.ndarray, generation: int, shaped: bool = True) -> Scored:
+        """Each genome's training fitness and what else the GA keeps of it (:class:`Scored`)."""
+        fitness, trial, result = self._scores(GenomeBatch.uniform(commands, pointers),
+                                              self.training_trials(generation), shaped)
+        return Scored(fitness, (result.measure("pr_distance") > 0).mean(axis=1), behaviour_cells(result.measures),
+                      np.ascontiguousarray(trial) if self.params.selection == "lexicase" else None)
 
     def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray,
                  shaped: bool = True) -> tuple[int, float, int]:
@@ -144,14 +162,15 @@ def initial_state(problem: Problem) -> tuple[GAState, LogRow]:
     rng = generation_rng(problem.seed, 0)
     commands, pointers = initial_population(rng, p.population, p.genome_length,
                                             problem.sim.language, p.command_distribution)
-    fitness, reading_driven, cells = problem.fitness(commands, pointers, 0)
+    scored = problem.fitness(commands, pointers, 0)
+    fitness = scored.fitness
     best, best_fitness, extra = problem.champion(commands, pointers, fitness)
     state = GAState(
         generation=0, commands=commands, pointers=pointers, fitness=fitness,
         best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
         best_fitness=best_fitness, best_generation=0, stagnation=0,
-        evaluations=len(fitness) + extra, reading_driven=reading_driven,
-        **_archive_fields(p, None, commands, pointers, fitness, cells),
+        evaluations=len(fitness) + extra, reading_driven=scored.reading_driven, case_scores=scored.cases,
+        **_archive_fields(p, None, commands, pointers, fitness, scored.cells),
     )
     return state, _row(state, p, len(fitness) + extra, time.perf_counter() - started, 0)
 
@@ -192,7 +211,7 @@ def breed(problem: Problem, state: GAState,
     """(sources, offspring commands, offspring pointers, varied) of the next generation, island by island.
 
     The next population is, island after island, that island's survivors then its offspring:
-    tournament winners of the island (and, with an archive, copies of archive members drawn
+    tournament (or lexicase) winners of the island (and, with an archive, copies of archive members drawn
     after them), crossed over among themselves and mutated. ``sources``
     gives, for each member of the next population, the index in ``state`` it was copied from
     (before variation); ``varied`` which offspring crossover or mutation changed.
@@ -208,7 +227,10 @@ def breed(problem: Problem, state: GAState,
         kept = offset + survivors(p, fitness, state.reading_driven[offset : offset + size])
         offspring = size - len(kept)
         from_archive = int(round(p.archive_share * offspring)) if archive is not None else 0
-        parents = offset + tournament(rng, fitness, offspring - from_archive, p.tournament_size)
+        if p.selection == "lexicase":
+            parents = offset + lexicase(rng, state.case_scores[offset : offset + size], offspring - from_archive)
+        else:
+            parents = offset + tournament(rng, fitness, offspring - from_archive, p.tournament_size)
         children = state.commands[parents].copy()
         children_pointers = state.pointers[parents].copy()
         if from_archive:
@@ -273,7 +295,8 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         # unvaried copies keep their parent's value, and so does a varied genome that runs the
         # same commands as one of the last generation (a change in dead code) or as another new
         # one: only one genome per new behaviour is evaluated.
-        fitness, reading_driven, cells = state.fitness[source], state.reading_driven[source], state.cells[source]
+        last = Scored(state.fitness, state.reading_driven, state.cells, state.case_scores)
+        scored = last.rows(source)
         evaluated = 0
         old_keys = problem.population_keys(state)
         keys = [old_keys[i] for i in source.tolist()]
@@ -298,18 +321,21 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
                     first.append(i)
                 targets.append(i)
                 slots.append(slot)
-            fitness[copies], reading_driven[copies] = state.fitness[originals], state.reading_driven[originals]
-            cells[copies] = state.cells[originals]
+            for values, before in zip(scored, last, strict=True):
+                if values is not None:
+                    values[copies] = before[originals]
             if first:
-                scores, shares, first_cells = problem.fitness(all_commands[first], all_pointers[first], g, shaped)
-                fitness[targets], reading_driven[targets], cells[targets] = scores[slots], shares[slots], first_cells[slots]
+                new_scores = problem.fitness(all_commands[first], all_pointers[first], g, shaped)
+                for values, computed in zip(scored, new_scores, strict=True):
+                    if values is not None:
+                        values[targets] = computed[slots]
                 evaluated = len(first)
-        migrate(p, g, all_commands, all_pointers, [fitness, reading_driven, cells], keys)
         problem._keys = (g, keys)
     else:
-        fitness, reading_driven, cells = problem.fitness(all_commands, all_pointers, g, shaped)
-        evaluated = len(fitness)
-        migrate(p, g, all_commands, all_pointers, [fitness, reading_driven, cells], None)
+        scored, keys = problem.fitness(all_commands, all_pointers, g, shaped), None
+        evaluated = len(scored.fitness)
+    migrate(p, g, all_commands, all_pointers, [v for v in scored if v is not None], keys)
+    fitness = scored.fitness
 
     best, best_fitness, extra = problem.champion(all_commands, all_pointers, fitness, shaped)
     evaluated += extra
@@ -321,9 +347,9 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
         best_fitness=best_fitness if improved else state.best_fitness,
         best_generation=g if improved else state.best_generation,
         stagnation=0 if improved else state.stagnation + 1,
-        evaluations=state.evaluations + evaluated, reading_driven=reading_driven,
-        shaping_ended=state.shaping_ended,
-        **_archive_fields(p, state.archive, all_commands, all_pointers, fitness, cells),
+        evaluations=state.evaluations + evaluated, reading_driven=scored.reading_driven,
+        shaping_ended=state.shaping_ended, case_scores=scored.cases,
+        **_archive_fields(p, state.archive, all_commands, all_pointers, fitness, scored.cells),
     )
     if shaped and shaping_ends(p, new):
         new = end_shaping(problem, new)
@@ -352,9 +378,11 @@ def end_shaping(problem: Problem, state: GAState) -> GAState:
     for i, key in enumerate(keys):
         first.setdefault(key, i)
     rows = np.array(list(first.values()))
-    scores, _, _ = problem.fitness(state.commands[rows], state.pointers[rows], state.generation, shaped=False)
-    by_key = dict(zip(first, scores, strict=True))
-    fitness = np.array([by_key[key] for key in keys])
+    rescored_rows = problem.fitness(state.commands[rows], state.pointers[rows], state.generation, shaped=False)
+    of_key = dict(zip(first, range(len(rows)), strict=True))
+    rows_of_population = np.array([of_key[key] for key in keys])
+    fitness = rescored_rows.fitness[rows_of_population]
+    case_scores = None if rescored_rows.cases is None else rescored_rows.cases[rows_of_population]
     best, best_fitness, extra = problem.champion(state.commands, state.pointers, fitness, shaped=False)
     batch = GenomeBatch.uniform(state.best_commands[None], state.best_pointers[None])
     previous = float(evaluate(batch, problem.fixed_trials(), problem.sim, problem.threads).fitness[0])
@@ -371,6 +399,7 @@ def end_shaping(problem: Problem, state: GAState) -> GAState:
         archive, rescored = Archive(archive.commands, archive.pointers, archive_fitness), len(filled)
     return replace(state, fitness=fitness, best_commands=best_commands, best_pointers=best_pointers,
                    best_fitness=best_fitness, best_generation=state.generation, stagnation=0, shaping_ended=True,
+                   case_scores=case_scores,
                    evaluations=state.evaluations + len(rows) + extra + 1 + rescored,
                    **_archive_fields(problem.params, archive, None, None, None, None))
 

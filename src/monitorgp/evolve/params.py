@@ -14,6 +14,7 @@ from typing import Literal
 from ..config import added_later
 
 TRAINING_NOISE_MODES = ("fixed", "resample")
+SELECTION_METHODS = ("tournament", "lexicase")
 
 
 #: Upper bounds that keep a run's memory bounded (about 1 GiB of measures a generation; trial
@@ -37,6 +38,10 @@ class GAParams:
     # lead early, and without a niche they die out (paper-literal: 0, no niche).
     reading_niche_fraction: float = field(default=0.05, metadata=added_later(0.0))
     tournament_size: int = 2  # tournament selection with replacement for the rest of the population
+    # How the parents of the offspring are chosen: "tournament" (of tournament_size, on mean
+    # training fitness, as in the paper) or "lexicase" (ε-lexicase over the training trials,
+    # evolve.operators.lexicase: each parent is best within ε on a random sequence of trials).
+    selection: Literal["tournament", "lexicase"] = field(default="tournament", metadata=added_later("tournament"))
     mutation_rate: float = 1 / 50  # per command (paper-literal: 1/500)
     crossover_rate: float = 0.1  # initial probability, per individual, of segment crossover
     rate_growth: float = 50.0  # after s stagnant generations, rates × (1 + s / rate_growth)
@@ -148,6 +153,8 @@ class GAParams:
             raise ValueError(f"migration_interval must be at least 1, got {self.migration_interval}")
         if not 0 <= self.migrants < self.population // self.islands:
             raise ValueError(f"migrants must be in [0, island size), got {self.migrants}")
+        if self.selection not in SELECTION_METHODS:
+            raise ValueError(f"selection must be 'tournament' or 'lexicase', got {self.selection!r}")
         if self.training_noise not in TRAINING_NOISE_MODES:
             raise ValueError(f"training_noise must be 'fixed' or 'resample', got {self.training_noise!r}")
         if min(self.mutation_weights) < 0 or sum(self.mutation_weights) <= 0:

@@ -48,6 +48,9 @@ class GAState:
     archive_commands: np.ndarray | None = None
     archive_pointers: np.ndarray | None = None
     archive_fitness: np.ndarray | None = None
+    # (population, training pairs) each individual's training reward on each trial, what
+    # lexicase selection chooses by: None when the GA selects by tournament.
+    case_scores: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.reading_driven is None:
@@ -68,8 +71,8 @@ class GAState:
         return Archive(self.archive_commands, self.archive_pointers, self.archive_fitness)
 
     _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers", "reading_driven", "cells",
-               "archive_commands", "archive_pointers", "archive_fitness")
-    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness")
+               "archive_commands", "archive_pointers", "archive_fitness", "case_scores")
+    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness", "case_scores")
 
     def to_bytes(self) -> bytes:
         """Self-describing bytes: a JSON header, then the zlib-compressed arrays."""
