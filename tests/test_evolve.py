@@ -263,6 +263,34 @@ def test_resampled_training_noise_changes_every_generation():
     assert result.best_fitness == pytest.approx(fixed)
 
 
+def test_noise_resampled_every_few_generations_keeps_the_cache_between_draws():
+    params = replace(CALIBRATED, population=60, max_generations=14, training_pairs=15, training_noise="resample",
+                     resample_interval=4, final_selection_pairs=0)
+    problem = Problem(CONDITION, 8, params)
+    assert problem.training_trials(5) is problem.training_trials(7)  # one draw, built once
+    assert np.array_equal(problem.training_trials(4).normals, problem.training_trials(7).normals)
+    assert not np.array_equal(problem.training_trials(7).normals, problem.training_trials(8).normals)
+    every = replace(params, resample_interval=1)
+    assert np.array_equal(problem.training_trials(8).normals, Problem(CONDITION, 8, every).training_trials(8).normals)
+    result = evolve(CONDITION, 8, params, threads=1)
+    from monitorgp.evolve.loop import CHAMPION_POOL
+
+    full = params.population + CHAMPION_POOL
+    for row in result.logbook:  # a fresh draw re-scores everyone; between draws only new behaviours are
+        assert (row.evaluations == full) == (row.generation % 4 == 0)
+    state = result.state  # generation 14: the draw of generation 12, cached fitness still exact
+    fresh = Problem(CONDITION, 8, params).fitness(state.commands, state.pointers, state.generation)
+    assert np.array_equal(fresh.fitness, state.fitness)
+    assert [r.deterministic() for r in evolve(CONDITION, 8, params, threads=2).logbook] == \
+        [r.deterministic() for r in result.logbook]
+    piece = evolve(CONDITION, 8, params, max_new_generations=7)  # stops between draws
+    rest = evolve(CONDITION, 8, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
+    assert "resample_interval" not in to_dict(every)  # neutral: stored keys unchanged
+    with pytest.raises(ValueError, match="resample_interval"):
+        replace(params, resample_interval=0)
+
+
 def test_invalid_parameters_are_refused():
     for bad in (dict(population=1), dict(mutation_rate=-0.1), dict(crossover_rate=1.5),
                 dict(elite_fraction=1.0), dict(training_noise="sometimes"), dict(stagnation_limit=0),

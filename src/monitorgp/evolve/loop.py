@@ -62,6 +62,7 @@ class Problem:
     sim: SimParams = DEFAULT_PARAMS
     threads: int | None = None
     _fixed: Trials | None = field(default=None, repr=False)
+    _drawn: tuple[int, Trials] | None = field(default=None, repr=False)  # (draw, its trials), resampled noise
     # (generation, behaviour keys of its population): carried from one generation to the next,
     # so only the varied genomes' keys are computed; rebuilt from the state after a resume.
     _keys: tuple[int, list[bytes]] | None = field(default=None, repr=False)
@@ -72,10 +73,18 @@ class Problem:
         return self._keys[1]
 
     def training_trials(self, generation: int) -> Trials:
+        """The trials generation ``generation`` is scored on (built once per draw)."""
         if self.params.training_noise == "resample":
-            return self.condition.trials(self.seed, self.params.training_pairs, self.sim,
-                                         TRAIN_STREAM, noise_stream=RESAMPLE_BASE + generation)
+            draw = generation - generation % self.params.resample_interval
+            if self._drawn is None or self._drawn[0] != draw:
+                self._drawn = (draw, self.condition.trials(self.seed, self.params.training_pairs, self.sim,
+                                                           TRAIN_STREAM, noise_stream=RESAMPLE_BASE + draw))
+            return self._drawn[1]
         return self.fixed_trials()
+
+    def fresh_noise(self, generation: int) -> bool:
+        """Whether generation ``generation`` is scored on other noise than the one before it."""
+        return self.params.training_noise == "resample" and generation % self.params.resample_interval == 0
 
     def fixed_trials(self) -> Trials:
         """The run's training pairs with its fixed noise (noise stream 0), built once."""
@@ -290,11 +299,11 @@ def next_generation(problem: Problem, state: GAState) -> tuple[GAState, LogRow]:
     rng = generation_rng(problem.seed, g)
     shaped = not state.shaping_ended
     source, all_commands, all_pointers, todo = breed(problem, state, rng)
-    if p.training_noise == "fixed":
-        # Same training noise every generation: a genome's fitness never changes, so elites and
-        # unvaried copies keep their parent's value, and so does a varied genome that runs the
-        # same commands as one of the last generation (a change in dead code) or as another new
-        # one: only one genome per new behaviour is evaluated.
+    if not problem.fresh_noise(g):
+        # Same training noise as the last generation: a genome's fitness has not changed, so
+        # elites and unvaried copies keep their parent's value, and so does a varied genome that
+        # runs the same commands as one of the last generation (a change in dead code) or as
+        # another new one: only one genome per new behaviour is evaluated.
         last = Scored(state.fitness, state.reading_driven, state.cells, state.case_scores)
         scored = last.rows(source)
         evaluated = 0

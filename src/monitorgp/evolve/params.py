@@ -54,6 +54,10 @@ class GAParams:
     training_pairs: int = 120
     test_pairs: int = 30
     training_noise: Literal["fixed", "resample"] = "fixed"
+    # With resampled noise, generations between fresh draws: the draw of generation g is the one
+    # of g − g mod interval. Within a draw fitness stays valid, so the behaviour cache works and
+    # only a fresh draw re-evaluates everyone (1: a fresh draw every generation, as before).
+    resample_interval: int = field(default=1, metadata=added_later(1))
     # Relative weights of the mutation kinds: replace the command, raise/lower one operand,
     # move a handler pointer by one, raise/lower the opcode (paper-literal: 0).
     replace_weight: float = 1.0
@@ -155,6 +159,8 @@ class GAParams:
             raise ValueError(f"migrants must be in [0, island size), got {self.migrants}")
         if self.selection not in SELECTION_METHODS:
             raise ValueError(f"selection must be 'tournament' or 'lexicase', got {self.selection!r}")
+        if self.resample_interval < 1:
+            raise ValueError(f"resample_interval must be at least 1, got {self.resample_interval}")
         if self.training_noise not in TRAINING_NOISE_MODES:
             raise ValueError(f"training_noise must be 'fixed' or 'resample', got {self.training_noise!r}")
         if min(self.mutation_weights) < 0 or sum(self.mutation_weights) <= 0:
