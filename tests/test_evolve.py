@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from monitorgp.config import to_dict
 from monitorgp.evolve import (
     CALIBRATED,
     PAPER_LITERAL,
@@ -34,7 +35,6 @@ from monitorgp.language import (
     format_program,
     random_batch,
 )
-from monitorgp.config import to_dict
 from monitorgp.sim import TEST_STREAM, Condition, evaluate
 
 CONDITION = Condition(0.2, (2.0, 10.0))
@@ -395,7 +395,8 @@ def test_calibrated_settings_are_deterministic_and_resumable():
 def test_final_selection_picks_the_elite_member_best_on_more_training_pairs_by_the_model_fitness():
     from monitorgp.evolve import CALIBRATED
 
-    params = replace(CALIBRATED, population=60, max_generations=15, training_pairs=15, final_selection_pairs=200)
+    params = replace(CALIBRATED, population=60, max_generations=15, training_pairs=15, final_selection_pairs=200,
+                     final_selection_unseen=False)
     assert params.training_closeness_scale is not None  # training is shaped; the selection must not be
     plain = evolve(CONDITION, 4, replace(params, final_selection_pairs=0))
     chosen = evolve(CONDITION, 4, params)
@@ -440,7 +441,8 @@ def test_unseen_final_selection_scores_the_elite_only_on_pairs_the_search_never_
 def test_reading_niche_keeps_the_best_reading_driven_genomes_beside_the_elite():
     from monitorgp.evolve import CALIBRATED
 
-    params = replace(CALIBRATED, population=200, max_generations=12, training_pairs=15, reading_niche_fraction=0.05)
+    params = replace(CALIBRATED, population=200, max_generations=12, training_pairs=15, reading_niche_fraction=0.05,
+                     training_noise="fixed")  # fixed: fitness is compared with the fixed trials
     problem = Problem(CONDITION, 0, params)  # a seed whose first population holds a reading-driven genome
     state, _ = initial_state(problem)
     kept_niche = 0
@@ -572,8 +574,9 @@ def test_one_random_command_draws_what_a_batch_of_one_draws(distribution):
 
 # ----------------------------------------------------------------------------- islands
 
-ISLANDS = replace(CALIBRATED, population=80, max_generations=14, training_pairs=15, islands=4, migration_interval=3,
-                  migrants=2, stagnation_limit=50)
+# Fixed noise here and below: the mechanisms' tests compare fitness with the run's fixed trials.
+ISLANDS = replace(CALIBRATED, training_noise="fixed", population=80, max_generations=14, training_pairs=15, islands=4,
+                  migration_interval=3, migrants=2, stagnation_limit=50)
 
 
 def test_islands_keep_their_own_elite_and_migrants_replace_the_next_islands_worst():
@@ -643,8 +646,8 @@ def test_invalid_island_settings_are_refused(bad):
 
 # ----------------------------------------------------------------------------- the end of shaping
 
-SHAPING = replace(CALIBRATED, population=60, max_generations=40, training_pairs=15, stagnation_limit=12,
-                  shaping_patience=4)
+SHAPING = replace(CALIBRATED, training_noise="fixed", population=60, max_generations=40, training_pairs=15,
+                  stagnation_limit=12, shaping_patience=4)
 
 
 def test_shaping_ends_after_its_patience_and_the_search_goes_on_under_the_models_fitness():
@@ -690,7 +693,8 @@ def test_a_run_that_ends_shaping_resumes_exactly_and_the_setting_is_neutral_when
 
 # ----------------------------------------------------------------------------- the behaviour archive
 
-ARCHIVED = replace(CALIBRATED, population=80, max_generations=15, training_pairs=15, archive_share=0.25)
+ARCHIVED = replace(CALIBRATED, training_noise="fixed", population=80, max_generations=15, training_pairs=15,
+                   archive_share=0.25)
 
 
 def test_behaviour_cells_classify_readings_moves_by_reading_and_stops():
@@ -766,7 +770,8 @@ def test_a_run_with_an_archive_keeps_it_exact_and_resumes():
 
 
 def test_a_shaped_tail_keeps_the_models_reward_near_the_goal_and_a_flatter_one_far_from_it():
-    params = replace(CALIBRATED, population=40, max_generations=5, training_pairs=15, training_tail_weight=0.5)
+    params = replace(CALIBRATED, population=40, max_generations=5, training_pairs=15, training_tail_weight=0.5,
+                     training_noise="fixed")
     result = evolve(CONDITION, 5, params)
     problem = Problem(CONDITION, 5, params)
     state = result.state
