@@ -491,9 +491,9 @@ def final_selection(problem: Problem, state: GAState) -> GAState:
     the best program (a winner's curse). So at the end the elite and the best genome so far are
     scored on more pairs of the run's training stream (the training pairs first, then fresh ones;
     with ``final_selection_unseen``, fresh ones only), and the best there, with that score, is the
-    run's result. The score is the model's fitness,
-    not the shaped training reward (``training_closeness_scale``): shaping helps the search find
-    a way to the goal, but the result is judged, as in the retest, by the fitness of SPEC §5.
+    run's result. The score is the model's fitness, not the shaped training reward
+    (``training_closeness_scale``): shaping helps the search find a way to the goal, but the
+    result is judged, as in the retest, by the fitness of SPEC §5.
     Deterministic and idempotent.
     """
     p = problem.params
