@@ -95,6 +95,21 @@ def test_paper_preset_is_the_paper_grid_with_the_calibrated_ga():
     assert load_preset("calibration").ga == CALIBRATED
 
 
+def test_the_resampled_settings_are_reachable_by_name_and_overridable():
+    from dataclasses import replace
+
+    from monitorgp.evolve import CALIBRATED, RESAMPLED
+
+    design = tiny(TINY.replace('"paper-literal"', '"resampled"'))
+    assert design.ga == replace(RESAMPLED, population=40, max_generations=14, test_pairs=12)
+    assert (design.ga.training_noise, design.ga.resample_interval, design.ga.final_selection_unseen) == (
+        "resample", 10, True)
+    # everything else is the calibrated default's
+    assert replace(RESAMPLED, training_noise="fixed", resample_interval=1, final_selection_unseen=False) == CALIBRATED
+    with pytest.raises(ConfigError, match="ga_settings.*resampled"):
+        tiny(TINY.replace('"paper-literal"', '"resampling"'))
+
+
 def test_the_replication_sensitivity_experiment_is_the_paper_grid_with_a_larger_obstacle():
     from pathlib import Path
 

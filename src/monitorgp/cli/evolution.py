@@ -32,7 +32,7 @@ def evolve(
     max_generations: int | None = typer.Option(None, "--max-generations", help="Generation limit (1000)."),
     stagnation: int | None = typer.Option(None, "--stagnation", help="Stop after K generations without improvement (calibrated 300, paper-literal 120)."),
     ga_settings: str = typer.Option("calibrated", "--ga-settings",
-                                    help="Base GA settings: calibrated (default), calibrated-v1 (before issue 15) or paper-literal."),
+                                    help="Base GA settings: calibrated (default), calibrated-v1 (before issue 15), resampled (training noise drawn afresh every 10 generations) or paper-literal."),
     config: Path | None = typer.Option(None, "--config", help="TOML file with [ga] and [sim] tables."),
     sets: list[str] = typer.Option([], "--set", help="Override any parameter: NAME=VALUE (repeatable)."),
     db: Path = typer.Option(Path("results.db"), "--db", help="SQLite results database."),

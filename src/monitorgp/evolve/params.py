@@ -214,6 +214,12 @@ CALIBRATED = GAParams()
 #: The calibrated settings before issue 15 (docs/calibration.md): 60 training pairs, the flatter
 #: shaped reward everywhere, no behaviour archive.
 CALIBRATED_V1 = GAParams(training_pairs=60, training_tail_weight=0.0, archive_share=0.0)
+#: The calibrated settings with the training noise drawn afresh every 10 generations and the final
+#: elite judged on pairs the search never saw. Better than the default outside the paper's grid
+#: (mid-noise cells at short to middle range, where fixed-noise winners fit their pairs' noise) and
+#: equal on the grid judged on 5000 pairs, but behind on the grid's 30 test pairs and 1.3 times the
+#: cost, so not the default (docs/calibration.md).
+RESAMPLED = GAParams(training_noise="resample", resample_interval=10, final_selection_unseen=True)
 
 #: The paper's GA exactly (SPEC §6): mutation 1/500, 15 fixed training pairs, stop after 120
 #: stagnant generations, the four original mutation kinds, uniform random commands, no shaping,
@@ -227,4 +233,5 @@ PAPER_LITERAL = GAParams(
 
 
 #: Named GA settings (``--ga-settings``, ``ga_settings`` in experiment files).
-GA_SETTINGS = {"calibrated": CALIBRATED, "calibrated-v1": CALIBRATED_V1, "paper-literal": PAPER_LITERAL}
+GA_SETTINGS = {"calibrated": CALIBRATED, "calibrated-v1": CALIBRATED_V1, "resampled": RESAMPLED,
+               "paper-literal": PAPER_LITERAL}
