@@ -11,6 +11,7 @@ from .evaluator import (
     thread_count,
     trace,
 )
+from .fitness import closeness, trial_fitness
 from .params import (
     DEFAULT_PARAMS,
     MODELS,
@@ -27,6 +28,7 @@ from .world import (
     Condition,
     Pairs,
     Trials,
+    check_table_size,
     fixed_trials,
     generate_pairs,
     make_trials,
@@ -51,6 +53,8 @@ __all__ = [
     "SimParams",
     "TrialTrace",
     "Trials",
+    "check_table_size",
+    "closeness",
     "evaluate",
     "fixed_trials",
     "generate_pairs",
@@ -62,4 +66,5 @@ __all__ = [
     "place_pairs",
     "thread_count",
     "trace",
+    "trial_fitness",
 ]

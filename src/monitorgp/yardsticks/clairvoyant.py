@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from ..sim import DEFAULT_PARAMS, SimParams, Trials
+from ..sim import DEFAULT_PARAMS, SimParams, Trials, trial_fitness
 
 
 def clairvoyant_bound(distance: float, params: SimParams = DEFAULT_PARAMS) -> float:
@@ -26,22 +26,17 @@ def clairvoyant_bound(distance: float, params: SimParams = DEFAULT_PARAMS) -> fl
     best = -math.inf
     for n in range(int(math.ceil(distance / params.step_length)) + 1):
         remaining = max(distance - n * params.step_length, 0.0)
-        value = (params.base_reward + params.closeness_reward * math.exp(-remaining / params.closeness_scale)
-                 - n * params.move_cost)
-        best = max(best, value)
+        best = max(best, trial_fitness(remaining, n * params.move_cost, 0, params))
     return best
 
 
 def clairvoyant_on_line(distance: float, facing: bool, params: SimParams = DEFAULT_PARAMS) -> float:
     """What a robot that knows the distance reaches on the line to the goal, never touching it."""
     turn = 0.0 if facing else params.setcourse_cost
-    best = params.base_reward + params.closeness_reward * math.exp(-distance / params.closeness_scale)
+    best = trial_fitness(distance, 0.0, 0, params)
     n = 1
     while distance - n * params.step_length > 1e-9:
-        value = (params.base_reward
-                 + params.closeness_reward * math.exp(-(distance - n * params.step_length) / params.closeness_scale)
-                 - n * params.move_cost - turn)
-        best = max(best, value)
+        best = max(best, trial_fitness(distance - n * params.step_length, n * params.move_cost + turn, 0, params))
         n += 1
     return best
 
