@@ -8,7 +8,7 @@ baseline − doing nothing), the train − test gap of the winner, and how many 
 success criterion (monitorgp.analysis.margin).
 
     python benchmarks/search.py --name calibrated --seeds 4
-    python benchmarks/search.py --name islands --set islands=4 --noise 0.5,2 --distances 3-7,10-14
+    python benchmarks/search.py --name unseen --set final_selection_unseen=true --noise 0.5,2 --distances 3-7,10-14
 """
 
 from __future__ import annotations

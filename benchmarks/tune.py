@@ -34,13 +34,12 @@ from monitorgp.config import parse_scalar
 from monitorgp.experiment import Store, make_executor, parse_experiment, run_experiment
 
 #: The levers and the values tried. Categorical values keep run definitions few and shared: a
-#: setting drawn again finds its runs already stored. ``shaping_patience`` 0 means "shaped to the end".
+#: setting drawn again finds its runs already stored.
 SPACE: dict[str, list] = {
     "training_tail_weight": [0.0, 0.25, 0.5, 0.75],
     "archive_share": [0.0, 0.1, 0.2, 0.3],
     "training_pairs": [60, 90, 120],
-    "shaping_patience": [0, 10, 30],
-    "islands": [1, 2, 4],
+    "final_selection_unseen": [False, True],
 }
 SHARE_CLIP = (-1.0, 1.0)
 
@@ -68,8 +67,7 @@ def trial_settings(trial: optuna.Trial, fixed: dict) -> list[str]:
         if key in fixed:
             continue
         value = trial.suggest_categorical(key, values)
-        if not (key == "shaping_patience" and value == 0):
-            sets.append(f"{key}={value}")
+        sets.append(f"{key}={str(value).lower() if isinstance(value, bool) else value}")
     return sets
 
 

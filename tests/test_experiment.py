@@ -465,8 +465,7 @@ def test_stored_definitions_without_newer_ga_fields_keep_their_old_behaviour():
 def test_a_setting_added_later_leaves_the_keys_of_stored_runs_unchanged_while_it_is_neutral():
     from dataclasses import replace
 
-    from monitorgp.config import build
-    from monitorgp.evolve import CALIBRATED, PAPER_LITERAL, GAParams
+    from monitorgp.evolve import CALIBRATED, stored_params
     from monitorgp.experiment import RunSpec
     from monitorgp.experiment.store import definition_key
     from monitorgp.sim import Condition
@@ -474,11 +473,11 @@ def test_a_setting_added_later_leaves_the_keys_of_stored_runs_unchanged_while_it
     condition = Condition(0.2, (2.0, 10.0))
     before = RunSpec(condition, 5, replace(CALIBRATED, reading_niche_fraction=0.0))  # behaves as before the niche
     assert "reading_niche_fraction" not in before.definition()["ga"]  # so its definition, and key, are as then
-    # A stored definition is read on top of PAPER_LITERAL: the missing field means "no niche".
-    assert build(GAParams, before.definition()["ga"], "stored", PAPER_LITERAL) == before.params
+    # A stored definition is read on top of the stored base: the missing field means "no niche".
+    assert stored_params(before.definition()["ga"]) == before.params
     calibrated = RunSpec(condition, 5, CALIBRATED)
     assert calibrated.definition()["ga"]["reading_niche_fraction"] == CALIBRATED.reading_niche_fraction > 0
-    assert build(GAParams, calibrated.definition()["ga"], "stored", PAPER_LITERAL) == CALIBRATED
+    assert stored_params(calibrated.definition()["ga"]) == CALIBRATED
     assert definition_key(calibrated.definition()) != definition_key(before.definition())
 
 

@@ -10,7 +10,7 @@ import typer
 
 from .. import strategies
 from ..config import ConfigError, build, parse_scalar
-from ..evolve import CALIBRATED, GAParams
+from ..evolve import CALIBRATED, GAParams, build_params
 from ..language import Genome, ProgramSyntaxError, parse_program
 from ..sim import DEFAULT_PARAMS, MODELS, SimParams
 
@@ -138,7 +138,7 @@ def resolve_parameters(
             unknown = set(data) - {"ga", "sim"}
             if unknown:
                 raise UserError(f"{config}: unknown table [{sorted(unknown)[0]}] (expected [ga] and [sim])")
-            ga = build(GAParams, _table(data, "ga", config), f"{config} [ga]", ga)
+            ga = build_params(_table(data, "ga", config), f"{config} [ga]", ga)
             sim = build(SimParams, _table(data, "sim", config), f"{config} [sim]", sim)
         ga_values: dict = {}
         sim_values: dict = {}
@@ -151,7 +151,7 @@ def resolve_parameters(
                 sim_values[name[4:]] = parse_scalar(value)
             else:
                 ga_values[name.removeprefix("ga.")] = parse_scalar(value)
-        ga = build(GAParams, ga_values, "--set", ga)
+        ga = build_params(ga_values, "--set", ga)
         sim = build(SimParams, sim_values, "--set sim", sim)
     except ConfigError as exc:
         raise UserError(str(exc)) from None

@@ -8,8 +8,16 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from ..config import ConfigError, build, to_dict
-from ..evolve import GAParams
+from ..config import to_dict
+from ..evolve import (
+    DEFAULT_SETTING,
+    GA_SETTINGS,
+    SETTING_MEANINGS,
+    SETTING_NAMES,
+    GAParams,
+    build_params,
+    values_in_settings,
+)
 from ..sim import Condition
 from .common import (
     MODEL_OPTION,
@@ -22,17 +30,21 @@ from .common import (
     resolve_parameters,
 )
 
+_SETTINGS_HELP = "Base GA settings: " + "; ".join(f"{name}: {SETTING_MEANINGS[name]}" for name in SETTING_NAMES) + "."
+
 
 @app.command()
 def evolve(
     noise: float = typer.Option(0.2, "--noise", "-w", help="Sensor noise w."),
     distance: str = typer.Option("2-10", "--distance", "-d", help="Start distance range LO-HI."),
     seed: int = typer.Option(0, "--seed", "-s", help="Run seed: training pairs, noise, GA."),
-    population: int | None = typer.Option(None, "--population", help="Population size (800)."),
-    max_generations: int | None = typer.Option(None, "--max-generations", help="Generation limit (1000)."),
-    stagnation: int | None = typer.Option(None, "--stagnation", help="Stop after K generations without improvement (calibrated 300, paper-literal 120)."),
-    ga_settings: str = typer.Option("calibrated", "--ga-settings",
-                                    help="Base GA settings: calibrated (default), calibrated-v1 (before issue 15), resampled (training noise drawn afresh every 10 generations) or paper-literal."),
+    population: int | None = typer.Option(None, "--population",
+                                          help=f"Population size ({values_in_settings('population')})."),
+    max_generations: int | None = typer.Option(None, "--max-generations",
+                                               help=f"Generation limit ({values_in_settings('max_generations')})."),
+    stagnation: int | None = typer.Option(None, "--stagnation", help="Stop after K generations without improvement "
+                                          f"({values_in_settings('stagnation_limit')})."),
+    ga_settings: str = typer.Option(DEFAULT_SETTING, "--ga-settings", help=_SETTINGS_HELP),
     config: Path | None = typer.Option(None, "--config", help="TOML file with [ga] and [sim] tables."),
     sets: list[str] = typer.Option([], "--set", help="Override any parameter: NAME=VALUE (repeatable)."),
     db: Path = typer.Option(Path("results.db"), "--db", help="SQLite results database."),
@@ -47,29 +59,9 @@ def evolve(
 
     check_noise(noise)
     condition = Condition(noise, parse_distance(distance))
-    explicit = {}
-    for option, name, value, least in (("--population", "population", population, 2),
-                                       ("--max-generations", "max_generations", max_generations, 0),
-                                       ("--stagnation", "stagnation_limit", stagnation, 1)):
-        if value is not None:
-            if value < least:
-                raise UserError(f"{option}: expected an integer of at least {least}, got {value}")
-            explicit[name] = value
-    from ..evolve import GA_SETTINGS
-
-    if ga_settings not in GA_SETTINGS:
-        raise UserError(f"--ga-settings: expected {' or '.join(GA_SETTINGS)}, got {ga_settings!r}")
-    ga, sim = resolve_parameters(config, sets, GA_SETTINGS[ga_settings], model_params(model))
-    try:
-        ga = build(GAParams, explicit, "options", ga)
-    except ConfigError as exc:
-        raise UserError(str(exc)) from None
-    from ..experiment.runs import check_sizes
-
-    try:
-        check_sizes(ga, sim)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
+    ga, sim = _parameters(ga_settings, config, sets, model, {"--population": ("population", population),
+                                                            "--max-generations": ("max_generations", max_generations),
+                                                            "--stagnation": ("stagnation_limit", stagnation)})
     check_positive("--checkpoint-every", checkpoint_every)
     if threads is not None:
         check_positive("--threads", threads)
@@ -84,6 +76,28 @@ def evolve(
             record = run_stored(store, spec, checkpoint_every, display.generation, display.resumed, threads)
         except StoreError as exc:
             raise UserError(str(exc)) from None
+    _print_result(record, spec, db, as_json)
+
+
+def _parameters(ga_settings: str, config: Path | None, sets: list[str], model: str,
+                options: dict[str, tuple[str, int | None]]):
+    """The run's (GA, simulator) parameters: the named settings, then the config file and
+    ``--set``, then the options given, each checked where it was given."""
+    if ga_settings not in GA_SETTINGS:
+        raise UserError(f"--ga-settings: expected {' or '.join(GA_SETTINGS)}, got {ga_settings!r}")
+    ga, sim = resolve_parameters(config, sets, GA_SETTINGS[ga_settings], model_params(model))
+    try:
+        for option, (name, value) in options.items():
+            if value is not None:
+                ga = build_params({name: value}, option, ga)
+        ga.check_fits(sim)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    return ga, sim
+
+
+def _print_result(record, spec, db: Path, as_json: bool) -> None:
+    ga, condition = spec.params, spec.condition
     result = {
         "best_program": record.best_program,
         "train_fitness": record.best_fitness,
@@ -91,13 +105,13 @@ def evolve(
         "generations": record.generations,
         "stop_reason": record.stop_reason,
         "evaluations": record.evaluations,
-        "seed": seed,
-        "noise": noise,
+        "seed": spec.seed,
+        "noise": condition.noise,
         "distance": list(condition.distance),
-        "test_seed": test_seed,
+        "test_seed": spec.test_seed,
         "db": str(db),
         "run_id": record.id,
-        "parameters": {"ga": to_dict(ga), "sim": to_dict(sim)},
+        "parameters": {"ga": to_dict(ga), "sim": to_dict(spec.sim)},
     }
     if as_json:
         typer.echo(json.dumps(result, indent=2))

@@ -1,21 +1,23 @@
-"""The genetic algorithm's parameter set.
+"""The genetic algorithm's parameters: one table, every named setting in full.
 
-The defaults are the *calibrated* settings, chosen by experiment (docs/calibration.md) because
-with the paper's settings evolution does not find proportional reduction. The paper's values stay
-reachable as :data:`PAPER_LITERAL` ("paper-literal"), and the calibrated settings before issue
-15's search work as :data:`CALIBRATED_V1` ("calibrated-v1"); each calibrated default says what it was.
+:data:`TABLE` has one row per parameter: what it means, what values it may take, its value in
+each named setting (``--ga-settings``, ``ga_settings`` in experiment files), and the value that a
+stored definition lacking it means. Everything else is read off the table: the fields' defaults
+(the *calibrated* column), the named settings (:data:`GA_SETTINGS`), validation, the CLI's help
+and the table of docs/evolution.md (:func:`settings_markdown`, checked by a test).
+
+The default is *calibrated*, chosen by experiment (docs/calibration.md) because with the paper's
+settings evolution does not find proportional reduction.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
-from ..config import added_later
-
-TRAINING_NOISE_MODES = ("fixed", "resample")
-SELECTION_METHODS = ("tournament", "lexicase")
-
+from ..config import ConfigError, added_later, build
+from ..sim import SimParams, check_table_size
 
 #: Upper bounds that keep a run's memory bounded (about 1 GiB of measures a generation; trial
 #: sets within the evaluator's noise-table limit at the default step budget).
@@ -23,150 +25,236 @@ MAX_POPULATION_TRIALS = 10_000_000
 MAX_PAIRS = 100_000
 MAX_GENOME_LENGTH = 10_000
 
+#: The named settings, in the order of the table's columns.
+SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled")
+SETTING_MEANINGS = {
+    "paper-literal": "the paper's GA exactly (SPEC §6)",
+    "calibrated-v1": "the calibrated settings before issue 15's search work",
+    "calibrated": "the default: calibrated by experiment (docs/calibration.md)",
+    "resampled": "the default with training noise drawn afresh every 10 generations and the final pick "
+                 "made on unseen pairs",
+}
+DEFAULT_SETTING = "calibrated"
+
+# ----------------------------------------------------------------------------- what a value may be
+
+Check = Callable[[Any], str | None]  # None: acceptable; otherwise what was expected
+
+
+def at_least(least: int | float, most: int | float | None = None) -> Check:
+    def check(value):
+        if not value >= least or (most is not None and value > most):  # "not >=": nan is refused
+            return f"at least {least}" + (f" and at most {most}" if most is not None else "")
+        return None
+    return check
+
+
+def within(lo: float, hi: float, *, open_hi: bool = False) -> Check:
+    def check(value):
+        if not (lo <= value < hi if open_hi else lo <= value <= hi):
+            return f"in [{lo:g}, {hi:g}{')' if open_hi else ']'}"
+        return None
+    return check
+
+
+def positive(value) -> str | None:
+    return None if value > 0 else "positive"
+
+
+def positive_or_unset(value) -> str | None:
+    return None if value is None or value > 0 else "positive (or unset)"
+
+
+def one_of(*allowed: str) -> Check:
+    def check(value):
+        return None if value in allowed else "one of " + ", ".join(map(repr, allowed))
+    return check
+
+
+def boolean(value) -> str | None:
+    return None if isinstance(value, bool) else "true or false"
+
+
+PROBABILITY = within(0, 1)
+
+# ----------------------------------------------------------------------------- the table
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One row of :data:`TABLE`."""
+
+    name: str
+    values: tuple  # in the named settings, in the order of SETTING_NAMES
+    meaning: str
+    check: Check
+    # What a stored definition without the field means: the behaviour from before the field
+    # existed. Frozen: it never follows a named setting's values.
+    stored: Any
+    # Whether the field was added after stores existed: then a definition leaves it out while it
+    # has its ``stored`` value, so that the keys of runs stored before it stay the same
+    # (config.added_later, config.to_dict).
+    added_later: bool = False
+
+    def value(self, setting: str) -> Any:
+        return self.values[SETTING_NAMES.index(setting)]
+
+
+def _added_later(name, values, meaning, check, neutral):
+    """A parameter added after stores existed: ``neutral`` behaves as stored runs did."""
+    return Parameter(name, values, meaning, check, stored=neutral, added_later=True)
+
+
+#                      paper-literal  calibrated-v1  calibrated  resampled
+TABLE: tuple[Parameter, ...] = (
+    Parameter("population", (800, 800, 800, 800), "individuals in each generation", at_least(2), stored=800),
+    Parameter("genome_length", (30, 30, 30, 30), "commands in a genome", at_least(1, MAX_GENOME_LENGTH), stored=30),
+    Parameter("elite_fraction", (0.1, 0.1, 0.1, 0.1), "share of the best copied unchanged into the next generation",
+              within(0, 1, open_hi=True), stored=0.1),
+    _added_later("reading_niche_fraction", (0.0, 0.05, 0.05, 0.05),
+                 "besides the elite, this share of the population is the best of the genomes that move by a range "
+                 "reading (inside a LOOP EVA 3 whose count came from a reading) on at least half the training "
+                 "trials, copied unchanged: coupling a reading to movement is the hard step (SPEC §9), and its "
+                 "first forms die out without a niche", within(0, 1, open_hi=True), neutral=0.0),
+    Parameter("tournament_size", (2, 2, 2, 2), "tournament size, drawn with replacement, for the other parents",
+              at_least(1), stored=2),
+    Parameter("mutation_rate", (1 / 500, 1 / 50, 1 / 50, 1 / 50), "initial mutation probability per command",
+              PROBABILITY, stored=1 / 500),
+    Parameter("crossover_rate", (0.1, 0.1, 0.1, 0.1), "initial probability of segment crossover per individual",
+              PROBABILITY, stored=0.1),
+    Parameter("rate_growth", (50.0, 50.0, 50.0, 50.0), "after s stagnant generations, rates × (1 + s / rate_growth)",
+              positive, stored=50.0),
+    Parameter("max_mutation_rate", (1 / 30, 1 / 30, 1 / 30, 1 / 30), "cap of the growing mutation rate",
+              PROBABILITY, stored=1 / 30),
+    Parameter("max_crossover_rate", (0.5, 0.5, 0.5, 0.5), "cap of the growing crossover rate", PROBABILITY,
+              stored=0.5),
+    Parameter("stagnation_limit", (120, 300, 300, 300), "stop after this many generations without improvement",
+              at_least(1), stored=120),
+    Parameter("max_generations", (1000, 1000, 1000, 1000), "stop at this generation", at_least(0), stored=1000),
+    Parameter("training_pairs", (15, 60, 120, 120),
+              "training pairs, fixed for the run (with 60, at w = 0 and long range the winners stop reading "
+              "too early: docs/calibration.md)", at_least(1, MAX_PAIRS), stored=15),
+    Parameter("test_pairs", (30, 30, 30, 30), "the condition's test pairs of the retest", at_least(1, MAX_PAIRS),
+              stored=30),
+    Parameter("training_noise", ("fixed", "fixed", "fixed", "resample"),
+              "the training pairs' reading errors: the same in every generation, or drawn afresh",
+              one_of("fixed", "resample"), stored="fixed"),
+    _added_later("resample_interval", (1, 1, 1, 10),
+                 "with resampled noise, generations between fresh draws (within a draw the behaviour cache works)",
+                 at_least(1), neutral=1),
+    Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
+              stored=1.0),
+    Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
+              stored=1.0),
+    Parameter("pointer_weight", (1.0, 1.0, 1.0, 1.0), "weight of mutation of a handler pointer by ±1",
+              at_least(0), stored=1.0),
+    Parameter("opcode_weight", (0.0, 1.0, 1.0, 1.0), "weight of mutation of the opcode by ±1", at_least(0),
+              stored=0.0),
+    Parameter("insert_weight", (0.0, 1.0, 1.0, 1.0),
+              "weight of linear-GP insertion: a random command enters, the ones after it shift (the last falls off)",
+              at_least(0), stored=0.0),
+    Parameter("delete_weight", (0.0, 1.0, 1.0, 1.0),
+              "weight of linear-GP deletion: a command is removed and a NOP appended", at_least(0), stored=0.0),
+    Parameter("initial_nop_share", (1 / 11, 1 / 11, 1 / 11, 1 / 11), "probability of NOP in a random command",
+              PROBABILITY, stored=1 / 11),
+    Parameter("eva3_share", (0.25, 0.5, 0.5, 0.5),
+              "probability that a random EVA operand is EVA 3 (1/4: uniform)", within(0.25, 1), stored=0.25),
+    Parameter("training_closeness_scale", (None, 3.0, 3.0, 3.0),
+              "closeness scale of the training fitness, a flatter reward that pays getting closer from further "
+              "away (unset: the model's); retests, reports and yardsticks always use the model's fitness",
+              positive_or_unset, stored=None),
+    _added_later("training_tail_weight", (0.0, 0.0, 0.5, 0.5),
+                 "a > 0: the flatter reward only as a tail, closeness · max(exp(−d/model scale), a · exp(−d/"
+                 "training_closeness_scale)), so the trade of the last steps against their energy stays the "
+                 "model's (0: the flatter reward everywhere)", PROBABILITY, neutral=0.0),
+    Parameter("final_selection_pairs", (0, 300, 300, 300),
+              "at the end, the run's result is the best of its final elite on this many pairs of its training "
+              "stream, by the model's fitness (0: the best by training fitness)", at_least(0, MAX_PAIRS), stored=0),
+    _added_later("final_selection_unseen", (False, False, False, True),
+                 "whether those pairs are all unseen by the search, so that the result's score is an honest "
+                 "estimate (false: they begin with the training pairs)", boolean, neutral=False),
+    _added_later("archive_share", (0.0, 0.0, 0.2, 0.2),
+                 "share of the offspring bred from a behaviour archive, the best genome of each cell of a grid of "
+                 "sensing and acting descriptors (evolve.archive)", PROBABILITY, neutral=0.0),
+)
+PARAMETERS = {p.name: p for p in TABLE}
+
+#: Levers that did not earn their place (docs/calibration.md has their measurements): removed,
+#: with the value at which they changed nothing. A stored definition holding that value opens; one
+#: that used the lever is refused.
+REMOVED_LEVERS = {"selection": "tournament", "islands": 1, "migration_interval": 20, "migrants": 2,
+                  "shaping_patience": None}
+
+
+def _default(name: str) -> Any:
+    return PARAMETERS[name].value(DEFAULT_SETTING)
+
+
+def _field(name: str) -> Any:
+    parameter = PARAMETERS[name]
+    return field(default=_default(name), metadata=added_later(parameter.stored) if parameter.added_later else {})
+
 
 @dataclass(frozen=True)
 class GAParams:
-    """Every setting of one evolutionary run; each is overridable by config file or ``--set``."""
+    """Every setting of one evolutionary run (meanings in :data:`TABLE`); defaults: calibrated."""
 
-    population: int = 800
-    genome_length: int = 30
-    elite_fraction: float = 0.1  # the best 10% are copied unchanged
-    # A niche for reading-driven movement: besides the elite, this share of the population is the
-    # best of the genomes that move by a range reading (inside a LOOP EVA 3 whose count came from
-    # a reading) on at least half the training trials, copied unchanged. Coupling a reading to
-    # movement is the hard step (SPEC §9): its first forms score below the blind approaches that
-    # lead early, and without a niche they die out (paper-literal: 0, no niche).
-    reading_niche_fraction: float = field(default=0.05, metadata=added_later(0.0))
-    tournament_size: int = 2  # tournament selection with replacement for the rest of the population
-    # How the parents of the offspring are chosen: "tournament" (of tournament_size, on mean
-    # training fitness, as in the paper) or "lexicase" (ε-lexicase over the training trials,
-    # evolve.operators.lexicase: each parent is best within ε on a random sequence of trials).
-    selection: Literal["tournament", "lexicase"] = field(default="tournament", metadata=added_later("tournament"))
-    mutation_rate: float = 1 / 50  # per command (paper-literal: 1/500)
-    crossover_rate: float = 0.1  # initial probability, per individual, of segment crossover
-    rate_growth: float = 50.0  # after s stagnant generations, rates × (1 + s / rate_growth)
-    max_mutation_rate: float = 1 / 30
-    max_crossover_rate: float = 0.5
-    stagnation_limit: int = 300  # stop after this many generations without improvement (paper: 120)
-    max_generations: int = 1000
-    # Fixed for the run (paper: 15; calibrated-v1: 60). 120: with 60, at w = 0 and long range the
-    # winners stop reading too early, and the median run falls short in more cells (docs/calibration.md).
-    training_pairs: int = 120
-    test_pairs: int = 30
-    training_noise: Literal["fixed", "resample"] = "fixed"
-    # With resampled noise, generations between fresh draws: the draw of generation g is the one
-    # of g − g mod interval. Within a draw fitness stays valid, so the behaviour cache works and
-    # only a fresh draw re-evaluates everyone (1: a fresh draw every generation, as before).
-    resample_interval: int = field(default=1, metadata=added_later(1))
-    # Relative weights of the mutation kinds: replace the command, raise/lower one operand,
-    # move a handler pointer by one, raise/lower the opcode (paper-literal: 0).
-    replace_weight: float = 1.0
-    operand_weight: float = 1.0
-    pointer_weight: float = 1.0
-    opcode_weight: float = 1.0
-    # Linear-GP insertion / deletion: a random command enters at a position, the commands after it
-    # shift one place (the last falls off), or one is removed and a NOP appended (paper-literal: 0).
-    insert_weight: float = 1.0
-    delete_weight: float = 1.0
-    initial_nop_share: float = 1 / 11  # probability of NOP in a random command
-    eva3_share: float = 0.5  # probability that a random EVA operand is EVA 3 (paper-literal: 1/4, uniform)
-    # Search shaping: the closeness scale of the *training* fitness (None: the model's; paper-literal).
-    # Retests, reports and yardsticks always use the model's fitness.
-    training_closeness_scale: float | None = 3.0
-    # A shaped tail instead of a flatter reward everywhere: with a weight a > 0 the training
-    # closeness is the model's near the goal and flatter far from it,
-    # closeness · max(exp(−d/model scale), a · exp(−d/training_closeness_scale)), so a path that
-    # ends far away still earns something (what shaping is for) while the trade between the last
-    # steps and their energy stays the model's (0: the flatter reward everywhere, as before).
-    # (calibrated-v1: 0, the flatter reward everywhere.)
-    training_tail_weight: float = field(default=0.5, metadata=added_later(0.0))
-    # At the end, pick the run's result among its final elite by fitness on this many pairs of
-    # its training stream (0: the best by training fitness, as in the paper).
-    final_selection_pairs: int = 300
-    # Whether those pairs are all unseen by the search (the training stream's pairs after the
-    # training pairs) or begin with the training pairs themselves (False, as before issue 15).
-    # Scores on the pairs a program was fitted to flatter it, and the run's result with its score
-    # is what picks the cell's best run: on pairs the run never trained on, that score is an
-    # honest estimate, and the choice among runs is not a choice of the best-fitted one.
-    final_selection_unseen: bool = field(default=False, metadata=added_later(False))
-    # Shaping ends: after this many generations without improvement under the shaped training
-    # reward, the population is re-scored by the model's own fitness and the search goes on
-    # under it, stagnation counted afresh (None: shaped to the end). The shaped reward helps the
-    # search towards the goal, but its best program is not the model's (docs/evolution.md).
-    shaping_patience: int | None = field(default=None, metadata=added_later(None))
-    # Quality diversity: keep an archive of the best genome seen in each cell of a grid of generic
-    # behaviour descriptors (evolve.archive: readings per trial, share of the distance moved by a
-    # reading, trials ended by a STOP); this share of each generation's offspring descends from
-    # archive members drawn uniformly among the filled cells, the rest from tournaments (0: no
-    # archive, as in calibrated-v1).
-    archive_share: float = field(default=0.2, metadata=added_later(0.0))
-    # Islands: the population splits into this many equal demes, each with its own elite,
-    # tournaments, crossover and mutation; every migration_interval generations the
-    # `migrants` best of each island replace the worst of the next one (a ring). Separate
-    # demes keep several lines of descent alive, so one early leader does not take over the
-    # whole population (1: one panmictic population, as before).
-    islands: int = field(default=1, metadata=added_later(1))
-    migration_interval: int = field(default=20, metadata=added_later(20))
-    migrants: int = field(default=2, metadata=added_later(2))
+    population: int = _field("population")
+    genome_length: int = _field("genome_length")
+    elite_fraction: float = _field("elite_fraction")
+    reading_niche_fraction: float = _field("reading_niche_fraction")
+    tournament_size: int = _field("tournament_size")
+    mutation_rate: float = _field("mutation_rate")
+    crossover_rate: float = _field("crossover_rate")
+    rate_growth: float = _field("rate_growth")
+    max_mutation_rate: float = _field("max_mutation_rate")
+    max_crossover_rate: float = _field("max_crossover_rate")
+    stagnation_limit: int = _field("stagnation_limit")
+    max_generations: int = _field("max_generations")
+    training_pairs: int = _field("training_pairs")
+    test_pairs: int = _field("test_pairs")
+    training_noise: Literal["fixed", "resample"] = _field("training_noise")
+    resample_interval: int = _field("resample_interval")
+    replace_weight: float = _field("replace_weight")
+    operand_weight: float = _field("operand_weight")
+    pointer_weight: float = _field("pointer_weight")
+    opcode_weight: float = _field("opcode_weight")
+    insert_weight: float = _field("insert_weight")
+    delete_weight: float = _field("delete_weight")
+    initial_nop_share: float = _field("initial_nop_share")
+    eva3_share: float = _field("eva3_share")
+    training_closeness_scale: float | None = _field("training_closeness_scale")
+    training_tail_weight: float = _field("training_tail_weight")
+    final_selection_pairs: int = _field("final_selection_pairs")
+    final_selection_unseen: bool = _field("final_selection_unseen")
+    archive_share: float = _field("archive_share")
 
     def __post_init__(self) -> None:
-        if self.population < 2:
-            raise ValueError(f"population must be at least 2, got {self.population}")
-        if not 1 <= self.genome_length <= MAX_GENOME_LENGTH:
-            raise ValueError(f"genome_length must be in 1..{MAX_GENOME_LENGTH}, got {self.genome_length}")
-        if not 0 <= self.elite_fraction < 1:
-            raise ValueError(f"elite_fraction must be in [0, 1), got {self.elite_fraction}")
-        if not 0 <= self.reading_niche_fraction < 1 - self.elite_fraction:
+        for parameter in TABLE:
+            value = getattr(self, parameter.name)
+            expected = parameter.check(value)
+            if expected is not None:
+                raise ValueError(f"{parameter.name} must be {expected}, got {value!r}")
+        if self.reading_niche_fraction >= 1 - self.elite_fraction:
             raise ValueError("reading_niche_fraction must be in [0, 1 - elite_fraction), "
                              f"got {self.reading_niche_fraction}")
-        if self.tournament_size < 1:
-            raise ValueError(f"tournament_size must be at least 1, got {self.tournament_size}")
-        for name in ("mutation_rate", "crossover_rate", "max_mutation_rate", "max_crossover_rate",
-                     "initial_nop_share", "eva3_share", "archive_share"):
-            value = getattr(self, name)
-            if not 0 <= value <= 1:
-                raise ValueError(f"{name} must be a probability in [0, 1], got {value}")
-        if self.eva3_share < 0.25:
-            raise ValueError(f"eva3_share can only raise EVA 3's share above uniform (1/4), got {self.eva3_share}")
-        if not self.rate_growth > 0:
-            raise ValueError(f"rate_growth must be positive, got {self.rate_growth}")
-        if self.stagnation_limit < 1:
-            raise ValueError(f"stagnation_limit must be at least 1, got {self.stagnation_limit}")
-        if self.max_generations < 0:
-            raise ValueError(f"max_generations must be non-negative, got {self.max_generations}")
-        if self.final_selection_pairs < 0:
-            raise ValueError(f"final_selection_pairs must be non-negative, got {self.final_selection_pairs}")
-        if self.training_pairs < 1 or self.test_pairs < 1:
-            raise ValueError("training_pairs and test_pairs must be at least 1")
         # Bounded memory: each generation keeps population × training pairs of measures (13 numbers).
         if self.population * self.training_pairs > MAX_POPULATION_TRIALS:
             raise ValueError(f"population × training_pairs must be at most {MAX_POPULATION_TRIALS} "
                              f"(the measures of a generation), got {self.population} × {self.training_pairs}")
+        if sum(self.mutation_weights) <= 0:
+            raise ValueError("mutation weights must not all be zero")
+
+    def check_fits(self, sim: SimParams) -> None:
+        """Refuse (ValueError) a run whose trial sets would not fit the evaluator's noise-table
+        limit under ``sim``'s step budget."""
         for name in ("training_pairs", "test_pairs", "final_selection_pairs"):
-            if getattr(self, name) > MAX_PAIRS:
-                raise ValueError(f"{name} must be at most {MAX_PAIRS}, got {getattr(self, name)}")
-        if not 0 <= self.training_tail_weight <= 1:
-            raise ValueError(f"training_tail_weight must be in [0, 1], got {self.training_tail_weight}")
-        if self.shaping_patience is not None and self.shaping_patience < 1:
-            raise ValueError(f"shaping_patience must be at least 1 (or unset), got {self.shaping_patience}")
-        if self.islands < 1 or self.population % self.islands:
-            raise ValueError(f"islands must be at least 1 and divide the population ({self.population}), got {self.islands}")
-        if self.population // self.islands < 2:
-            raise ValueError(f"each island needs at least 2 individuals, got {self.population} / {self.islands}")
-        if self.migration_interval < 1:
-            raise ValueError(f"migration_interval must be at least 1, got {self.migration_interval}")
-        if not 0 <= self.migrants < self.population // self.islands:
-            raise ValueError(f"migrants must be in [0, island size), got {self.migrants}")
-        if self.selection not in SELECTION_METHODS:
-            raise ValueError(f"selection must be 'tournament' or 'lexicase', got {self.selection!r}")
-        if self.resample_interval < 1:
-            raise ValueError(f"resample_interval must be at least 1, got {self.resample_interval}")
-        if self.training_noise not in TRAINING_NOISE_MODES:
-            raise ValueError(f"training_noise must be 'fixed' or 'resample', got {self.training_noise!r}")
-        if min(self.mutation_weights) < 0 or sum(self.mutation_weights) <= 0:
-            raise ValueError("mutation weights must be non-negative and not all zero")
-        if self.training_closeness_scale is not None and not self.training_closeness_scale > 0:
-            raise ValueError(f"training_closeness_scale must be positive, got {self.training_closeness_scale}")
+            count = getattr(self, name)
+            if count:
+                try:
+                    check_table_size(count, sim.step_budget)
+                except ValueError as exc:
+                    raise ValueError(f"{name}: {exc}") from None
 
     @property
     def command_distribution(self):
@@ -181,18 +269,12 @@ class GAParams:
                 self.insert_weight, self.delete_weight)
 
     @property
-    def island_size(self) -> int:
-        return self.population // self.islands
-
-    @property
     def elite_count(self) -> int:
-        """Elites of each island (of the population, with one island)."""
-        return int(round(self.elite_fraction * self.island_size))
+        return int(round(self.elite_fraction * self.population))
 
     @property
     def reading_niche_count(self) -> int:
-        """Reading-niche survivors of each island."""
-        return int(round(self.reading_niche_fraction * self.island_size))
+        return int(round(self.reading_niche_fraction * self.population))
 
     def rates(self, stagnation: int) -> tuple[float, float]:
         """(mutation, crossover) rates after ``stagnation`` generations without improvement.
@@ -209,29 +291,76 @@ class GAParams:
         )
 
 
-CALIBRATED = GAParams()
-
-#: The calibrated settings before issue 15 (docs/calibration.md): 60 training pairs, the flatter
-#: shaped reward everywhere, no behaviour archive.
-CALIBRATED_V1 = GAParams(training_pairs=60, training_tail_weight=0.0, archive_share=0.0)
-#: The calibrated settings with the training noise drawn afresh every 10 generations and the final
-#: elite judged on pairs the search never saw. Better than the default outside the paper's grid
-#: (mid-noise cells at short to middle range, where fixed-noise winners fit their pairs' noise) and
-#: equal on the grid judged on 5000 pairs, but behind on the grid's 30 test pairs and 1.3 times the
-#: cost, so not the default (docs/calibration.md).
-RESAMPLED = GAParams(training_noise="resample", resample_interval=10, final_selection_unseen=True)
-
-#: The paper's GA exactly (SPEC §6): mutation 1/500, 15 fixed training pairs, stop after 120
-#: stagnant generations, the four original mutation kinds, uniform random commands, no shaping,
-#: no niche. It holds every added-later setting at its neutral value, whatever today's default:
-#: stored definitions are read on top of it (config.added_later).
-PAPER_LITERAL = GAParams(
-    mutation_rate=1 / 500, stagnation_limit=120, training_pairs=15, opcode_weight=0.0, insert_weight=0.0,
-    delete_weight=0.0, eva3_share=0.25, training_closeness_scale=None, final_selection_pairs=0,
-    reading_niche_fraction=0.0, training_tail_weight=0.0, archive_share=0.0,
-)
+def _column(values: Callable[[Parameter], Any]) -> GAParams:
+    return GAParams(**{p.name: values(p) for p in TABLE})
 
 
-#: Named GA settings (``--ga-settings``, ``ga_settings`` in experiment files).
-GA_SETTINGS = {"calibrated": CALIBRATED, "calibrated-v1": CALIBRATED_V1, "resampled": RESAMPLED,
-               "paper-literal": PAPER_LITERAL}
+#: Named GA settings: every value from its column of the table.
+GA_SETTINGS: dict[str, GAParams] = {name: _column(lambda p, name=name: p.value(name)) for name in SETTING_NAMES}
+CALIBRATED = GA_SETTINGS["calibrated"]
+CALIBRATED_V1 = GA_SETTINGS["calibrated-v1"]
+RESAMPLED = GA_SETTINGS["resampled"]
+PAPER_LITERAL = GA_SETTINGS["paper-literal"]
+
+#: What a stored definition's missing fields mean (its own base, not a named setting's).
+STORED_BASE = _column(lambda p: p.stored)
+
+
+def without_removed_levers(mapping: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """``mapping`` without the removed levers it holds at their neutral value; a lever used at
+    any other value is refused (ConfigError naming it), since this version cannot run it."""
+    out = dict(mapping)
+    for name, neutral in REMOVED_LEVERS.items():
+        if name in out:
+            value = out.pop(name)
+            if value != neutral:
+                raise ConfigError(f"{where}: {name} = {value!r} uses a lever that was removed (it did not earn its "
+                                  f"place, docs/calibration.md); only {neutral!r} is understood")
+    return out
+
+
+def build_params(mapping: Mapping[str, Any], where: str, base: GAParams = CALIBRATED) -> GAParams:
+    """GA parameters from untyped values (a TOML table, ``--set``, a stored definition) on ``base``:
+    the one way they are read, so every source reports a mistake the same way (ConfigError
+    naming ``where`` and the field)."""
+    return build(GAParams, without_removed_levers(mapping, where), where, base)
+
+
+def stored_params(mapping: Mapping[str, Any], where: str = "stored [ga]") -> GAParams:
+    """The GA parameters of a stored definition: its fields on :data:`STORED_BASE`."""
+    return build_params(mapping, where, STORED_BASE)
+
+
+def values_in_settings(name: str) -> str:
+    """A field's values across the named settings, for help texts: "300; 120 in paper-literal"."""
+    parameter = PARAMETERS[name]
+    default = parameter.value(DEFAULT_SETTING)
+    others = [f"{_show(parameter.value(s))} in {s}" for s in SETTING_NAMES if parameter.value(s) != default]
+    return "; ".join([_show(default), *others])
+
+
+_FRACTIONS = {1 / n: f"1/{n}" for n in (11, 30, 50, 500)}
+
+
+def _show(value: Any) -> str:
+    if value is None:
+        return "unset"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return _FRACTIONS.get(value, f"{value:g}")
+    return str(value)
+
+
+def settings_markdown() -> str:
+    """The table of docs/evolution.md: every field's value in every named setting, what a stored
+    definition without it means, and its meaning."""
+    head = "| field | " + " | ".join(SETTING_NAMES) + " | stored, if absent | meaning |"
+    rows = [head, "|" + "---|" * (len(SETTING_NAMES) + 3)]
+    for p in TABLE:
+        cells = []
+        for name in SETTING_NAMES:
+            shown = _show(p.value(name))
+            cells.append(f"**{shown}**" if p.value(name) != p.value(DEFAULT_SETTING) else shown)
+        rows.append(f"| `{p.name}` | " + " | ".join(cells) + f" | {_show(p.stored)} | {p.meaning} |")
+    return "\n".join(rows) + "\n"

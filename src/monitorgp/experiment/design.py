@@ -34,9 +34,9 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError, build, to_dict
-from ..evolve import CALIBRATED, GA_SETTINGS, PAPER_LITERAL, GAParams
+from ..evolve import CALIBRATED, GA_SETTINGS, GAParams, build_params, stored_params
 from ..sim import DEFAULT_PARAMS, MODELS, STORED_BASE, Condition, SimParams
-from .runs import RunSpec, check_sizes
+from .runs import RunSpec
 
 _TEST_DOMAIN = 7
 #: The most runs one experiment may define: every run is registered in the store up front.
@@ -117,10 +117,9 @@ def experiment_from_definition(definition: dict[str, Any], description: str = ""
         distance_ranges=tuple(tuple(d) for d in definition["distances"]),
         seeds_per_cell=definition["seeds"],
         seed=definition["seed"],
-        # Fields a store lacks were added after it was written; PAPER_LITERAL holds the values that
-        # reproduce the behaviour from before they existed (no insertion, uniform EVAs, no shaping,
-        # no final selection, no reading niche).
-        ga=build(GAParams, definition["ga"], "stored [ga]", PAPER_LITERAL),
+        # Fields a store lacks were added after it was written; the stored base holds the values
+        # that reproduce the behaviour from before they existed (evolve.params.TABLE).
+        ga=stored_params(definition["ga"]),
         # Likewise for the model: STORED_BASE is the model stores were written with before a field existed.
         sim=build(SimParams, definition["sim"], "stored [sim]", STORED_BASE),
         description=description,
@@ -216,7 +215,7 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
     settings = section.get("ga_settings", "calibrated")
     if settings not in GA_SETTINGS:
         raise _fail(f"{where}.ga_settings", f"expected one of {', '.join(map(repr, GA_SETTINGS))}, got {settings!r}")
-    ga = build(GAParams, ga_values, f"{source} [ga]", GA_SETTINGS[settings])
+    ga = build_params(ga_values, f"{source} [ga]", GA_SETTINGS[settings])
     if model is None:
         model = section.get("model", "default")
         if model not in MODELS:
@@ -225,7 +224,7 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
         raise ConfigError(f"--model: expected one of {', '.join(MODELS)}, got {model!r}")
     sim = build(SimParams, sim_values, f"{source} [sim]", MODELS[model])
     try:
-        check_sizes(ga, sim)
+        ga.check_fits(sim)
     except ValueError as exc:
         raise _fail(source, str(exc)) from None
     return Experiment(

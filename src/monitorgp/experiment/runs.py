@@ -15,7 +15,6 @@ from ..config import to_dict
 from ..evolve import CALIBRATED, GAParams, GAState, LogRow, RunResult, evolve
 from ..language import Genome, format_program
 from ..sim import DEFAULT_PARAMS, TEST_STREAM, Condition, SimParams, outcomes
-from ..sim.world import check_table_size
 from .store import RunRecord, Store
 
 
@@ -37,17 +36,6 @@ class RunSpec:
             "sim": to_dict(self.sim),
             "test_seed": self.test_seed,
         }
-
-
-def check_sizes(ga: GAParams, sim: SimParams) -> None:
-    """Refuse (ValueError) a run whose trial sets would not fit the evaluator's noise-table limit."""
-    for name in ("training_pairs", "test_pairs", "final_selection_pairs"):
-        count = getattr(ga, name)
-        if count:
-            try:
-                check_table_size(count, sim.step_budget)
-            except ValueError as exc:
-                raise ValueError(f"{name}: {exc}") from None
 
 
 def advance(
