@@ -17,26 +17,26 @@ from dataclasses import replace
 
 import numpy as np
 
-from monitorgp.evolve import CALIBRATED, evolve, loop
+from monitorgp.evolve import CALIBRATED, Scorer, evolve
 from monitorgp.sim import Condition
 
 CELLS = ((0.2, (2.0, 10.0), 1), (1.0, (15.0, 18.0), 3), (0.0, (1.0, 4.0), 5))
 
 
-def raw_keys(commands: np.ndarray, pointers: np.ndarray, language) -> list[bytes]:
+def raw_keys(scorer, commands: np.ndarray, pointers: np.ndarray) -> list[bytes]:
     return [c.tobytes() + q.tobytes() for c, q in zip(commands, pointers, strict=True)]
 
 
 def run(condition: Condition, seed: int, params, keyed_by_behaviour: bool):
-    original = loop.behaviour_keys_of
+    original = Scorer._keys_of
     if not keyed_by_behaviour:
-        loop.behaviour_keys_of = raw_keys
+        Scorer._keys_of = raw_keys  # the scoring seam's keys, by raw bytes for the comparison
     try:
         started = time.perf_counter()
         result = evolve(condition, seed, params, threads=1)
         return result, time.perf_counter() - started
     finally:
-        loop.behaviour_keys_of = original
+        Scorer._keys_of = original
 
 
 def main() -> None:

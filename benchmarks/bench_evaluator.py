@@ -46,13 +46,12 @@ def workload(name: str):
     from monitorgp.sim import make_trials
 
     if name == "evolved":
-        from monitorgp.evolve import evolve
-        from monitorgp.evolve.loop import Problem
+        from monitorgp.evolve import Scorer, evolve
         from monitorgp.sim import Condition
 
         condition = Condition(0.2, (15.0, 18.0))
         state = evolve(condition, 3, threads=1, max_new_generations=200).state
-        return [GenomeBatch.uniform(state.commands, state.pointers)], Problem(condition, 3).fixed_trials()
+        return [GenomeBatch.uniform(state.commands, state.pointers)], Scorer(condition, 3).fixed_trials()
 
     if name == "random":
         trials = make_trials(2024, TRIALS, (2.0, 10.0), 0.2)

@@ -13,7 +13,7 @@ from monitorgp.evolve import (
     PAPER_LITERAL,
     GAParams,
     GAState,
-    Problem,
+    Scorer,
     evolve,
     initial_state,
     next_generation,
@@ -165,12 +165,12 @@ def test_tournament_prefers_the_fitter_and_samples_with_replacement():
 
 
 def test_elitism_keeps_the_best_and_best_never_falls():
-    problem = Problem(CONDITION, 11, SMALL)
-    state, _ = initial_state(problem)
+    scorer = Scorer(CONDITION, 11, SMALL)
+    state, _ = initial_state(scorer)
     for _ in range(15):
         best_before = state.best_fitness
         top = np.argsort(-state.fitness, kind="stable")[: SMALL.elite_count]
-        new, row = next_generation(problem, state)
+        new, row = next_generation(scorer, state)
         for i in top:  # every elite is copied unchanged, at the front
             j = list(top).index(i)
             assert np.array_equal(new.commands[j], state.commands[i])
@@ -182,12 +182,12 @@ def test_elitism_keeps_the_best_and_best_never_falls():
 
 
 def test_cached_fitness_equals_a_fresh_evaluation():
-    problem = Problem(CONDITION, 12, SMALL)
-    state, _ = initial_state(problem)
+    scorer = Scorer(CONDITION, 12, SMALL)
+    state, _ = initial_state(scorer)
     for _ in range(10):
-        state, row = next_generation(problem, state)
+        state, row = next_generation(scorer, state)
         assert row.evaluations < SMALL.population  # elites and copies were not re-evaluated
-    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.training_trials(0)).fitness
+    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), scorer.training_trials(0)).fitness
     assert np.array_equal(fresh, state.fitness)
 
 
@@ -250,12 +250,12 @@ def test_a_run_in_pieces_equals_a_run_straight_through():
 
 def test_resampled_training_noise_changes_every_generation():
     params = replace(SMALL, training_noise="resample", max_generations=3)
-    problem = Problem(CONDITION, 8, params)
-    a, b = problem.training_trials(1), problem.training_trials(2)
+    scorer = Scorer(CONDITION, 8, params)
+    a, b = scorer.training_trials(1), scorer.training_trials(2)
     assert np.array_equal(a.pairs.start_distance, b.pairs.start_distance)  # same pairs
     assert not np.array_equal(a.normals, b.normals)  # fresh noise
     result = evolve(CONDITION, 8, params)
-    from monitorgp.evolve.loop import CHAMPION_POOL
+    from monitorgp.evolve.scoring import CHAMPION_POOL
 
     assert all(r.evaluations == params.population + CHAMPION_POOL for r in result.logbook)
     # "Training fitness" is on the fixed training trials, not on one generation's lucky draw.
@@ -266,20 +266,20 @@ def test_resampled_training_noise_changes_every_generation():
 def test_noise_resampled_every_few_generations_keeps_the_cache_between_draws():
     params = replace(CALIBRATED, population=60, max_generations=14, training_pairs=15, training_noise="resample",
                      resample_interval=4, final_selection_pairs=0)
-    problem = Problem(CONDITION, 8, params)
-    assert problem.training_trials(5) is problem.training_trials(7)  # one draw, built once
-    assert np.array_equal(problem.training_trials(4).normals, problem.training_trials(7).normals)
-    assert not np.array_equal(problem.training_trials(7).normals, problem.training_trials(8).normals)
+    scorer = Scorer(CONDITION, 8, params)
+    assert scorer.training_trials(5) is scorer.training_trials(7)  # one draw, built once
+    assert np.array_equal(scorer.training_trials(4).normals, scorer.training_trials(7).normals)
+    assert not np.array_equal(scorer.training_trials(7).normals, scorer.training_trials(8).normals)
     every = replace(params, resample_interval=1)
-    assert np.array_equal(problem.training_trials(8).normals, Problem(CONDITION, 8, every).training_trials(8).normals)
+    assert np.array_equal(scorer.training_trials(8).normals, Scorer(CONDITION, 8, every).training_trials(8).normals)
     result = evolve(CONDITION, 8, params, threads=1)
-    from monitorgp.evolve.loop import CHAMPION_POOL
+    from monitorgp.evolve.scoring import CHAMPION_POOL
 
     full = params.population + CHAMPION_POOL
     for row in result.logbook:  # a fresh draw re-scores everyone; between draws only new behaviours are
         assert (row.evaluations == full) == (row.generation % 4 == 0)
     state = result.state  # generation 14: the draw of generation 12, cached fitness still exact
-    fresh = Problem(CONDITION, 8, params).fitness(state.commands, state.pointers, state.generation)
+    fresh = Scorer(CONDITION, 8, params).population(state.commands, state.pointers, state.generation)
     assert np.array_equal(fresh.fitness, state.fitness)
     assert [r.deterministic() for r in evolve(CONDITION, 8, params, threads=2).logbook] == \
         [r.deterministic() for r in result.logbook]
@@ -345,10 +345,10 @@ def test_training_fitness_can_be_shaped_but_retests_use_the_model():
     from monitorgp.experiment import RunSpec, retest
 
     params = replace(SMALL, training_closeness_scale=3.0, max_generations=5)
-    problem = Problem(CONDITION, 1, params)
-    assert problem.training_sim.closeness_scale == 3.0 and problem.sim.closeness_scale == 1.0
+    scorer = Scorer(CONDITION, 1, params)
+    assert scorer.training_sim.closeness_scale == 3.0 and scorer.sim.closeness_scale == 1.0
     result = evolve(CONDITION, 1, params)
-    shaped = evaluate(result.best_genome, problem.training_trials(0), problem.training_sim).fitness[0]
+    shaped = evaluate(result.best_genome, scorer.training_trials(0), scorer.training_sim).fitness[0]
     assert result.best_fitness == pytest.approx(shaped)
     spec = RunSpec(CONDITION, 1, params)
     trials = retest(spec, result.best_genome)
@@ -366,17 +366,17 @@ def test_paper_literal_settings_are_spec_section_6():
     assert P.reading_niche_fraction == 0
 
 
-def test_paper_literal_holds_every_added_setting_at_its_neutral_value():
+def test_the_stored_base_holds_every_added_setting_at_its_neutral_value():
     # Stored definitions leave out settings at their neutral value and are read on top of
-    # PAPER_LITERAL: a default changed later must not leak into it.
+    # STORED_BASE: a default changed later must not leak into it.
     from dataclasses import fields
 
-    from monitorgp.evolve import PAPER_LITERAL
+    from monitorgp.evolve import STORED_BASE
 
     added = [f for f in fields(GAParams) if "neutral" in f.metadata]
-    assert len(added) >= 6
+    assert len(added) >= 5
     for f in added:
-        assert getattr(PAPER_LITERAL, f.name) == f.metadata["neutral"], f.name
+        assert getattr(STORED_BASE, f.name) == f.metadata["neutral"], f.name
 
 
 def test_calibrated_settings_are_deterministic_and_resumable():
@@ -402,13 +402,13 @@ def test_final_selection_picks_the_elite_member_best_on_more_training_pairs_by_t
     chosen = evolve(CONDITION, 4, params)
     assert [r.deterministic() for r in chosen.logbook] == [r.deterministic() for r in plain.logbook]
     wide = CONDITION.trials(4, 200)
-    problem = Problem(CONDITION, 4, params)
+    scorer = Scorer(CONDITION, 4, params)
     top = np.argsort(-plain.state.fitness, kind="stable")[: params.elite_count]
     candidates = evaluate(GenomeBatch.uniform(plain.state.commands[top], plain.state.pointers[top]), wide,
-                          problem.sim).fitness
-    assert chosen.best_fitness == pytest.approx(max(candidates.max(), evaluate(plain.best_genome, wide, problem.sim).fitness[0]))
-    assert chosen.best_fitness == pytest.approx(evaluate(chosen.best_genome, wide, problem.sim).fitness[0])
-    shaped = problem.score(GenomeBatch.from_genomes([chosen.best_genome]), wide, shaped=True)[0][0]
+                          scorer.sim).fitness
+    assert chosen.best_fitness == pytest.approx(max(candidates.max(), evaluate(plain.best_genome, wide, scorer.sim).fitness[0]))
+    assert chosen.best_fitness == pytest.approx(evaluate(chosen.best_genome, wide, scorer.sim).fitness[0])
+    shaped = scorer.training_fitness(chosen.best_genome.commands[None], chosen.best_genome.pointers[None], wide)[0]
     assert shaped != pytest.approx(chosen.best_fitness)
     again = evolve(CONDITION, 4, params, checkpoint=chosen.state)  # finished: selecting again changes nothing
     assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness
@@ -424,7 +424,7 @@ def test_unseen_final_selection_scores_the_elite_only_on_pairs_the_search_never_
     unseen = CONDITION.trials(4, 100, first=15)
     training = CONDITION.trials(4, 15)
     assert not np.any(np.isin(unseen.pairs.start_x, training.pairs.start_x))  # really other pairs
-    sim = Problem(CONDITION, 4, params).sim
+    sim = Scorer(CONDITION, 4, params).sim
     top = np.argsort(-plain.state.fitness, kind="stable")[: params.elite_count]
     candidates = evaluate(GenomeBatch.uniform(plain.state.commands[top], plain.state.pointers[top]), unseen, sim).fitness
     best = max(candidates.max(), evaluate(plain.best_genome, unseen, sim).fitness[0])
@@ -443,21 +443,21 @@ def test_reading_niche_keeps_the_best_reading_driven_genomes_beside_the_elite():
 
     params = replace(CALIBRATED, population=200, max_generations=12, training_pairs=15, reading_niche_fraction=0.05,
                      training_noise="fixed")  # fixed: fitness is compared with the fixed trials
-    problem = Problem(CONDITION, 0, params)  # a seed whose first population holds a reading-driven genome
-    state, _ = initial_state(problem)
+    scorer = Scorer(CONDITION, 0, params)  # a seed whose first population holds a reading-driven genome
+    state, _ = initial_state(scorer)
     kept_niche = 0
     for _ in range(10):
         order = np.argsort(-state.fitness, kind="stable")
         elite = list(order[: params.elite_count])
         outside = [i for i in order[params.elite_count :] if state.reading_driven[i] >= 0.5]
         expected = elite + outside[: params.reading_niche_count]
-        new, _ = next_generation(problem, state)
+        new, _ = next_generation(scorer, state)
         for j, i in enumerate(expected):  # copied unchanged, at the front
             assert np.array_equal(new.commands[j], state.commands[i]) and new.fitness[j] == state.fitness[i]
         kept_niche += len(expected) - len(elite)
         state = new
     assert kept_niche > 0  # the niche was not empty, so the test tested something
-    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.training_sim)
+    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), scorer.fixed_trials(), scorer.training_sim)
     assert np.array_equal(state.reading_driven, (fresh.measure("pr_distance") > 0).mean(axis=1))  # cached = fresh
     whole = evolve(CONDITION, 0, params)
     piece = evolve(CONDITION, 0, params, max_new_generations=5)
@@ -469,7 +469,7 @@ def test_reading_niche_keeps_the_best_reading_driven_genomes_beside_the_elite():
 def test_a_checkpoint_without_reading_driven_shares_reads_back_as_zeros():
     import json
 
-    state, _ = initial_state(Problem(CONDITION, 9, SMALL))
+    state, _ = initial_state(Scorer(CONDITION, 9, SMALL))
     data = state.to_bytes()
     size = int.from_bytes(data[:4], "little")
     header = json.loads(data[4 : 4 + size])
@@ -540,20 +540,13 @@ def test_genomes_with_equal_behaviour_keys_have_equal_measures():
     assert same > 100  # many mutations land in dead code: the test has cases to check
 
 
-@pytest.mark.parametrize("selection", ["tournament", "lexicase"])
-def test_cached_fitness_is_the_fitness_a_fresh_evaluation_gives(selection):
-    params = replace(CALIBRATED, population=150, max_generations=25, final_selection_pairs=0, selection=selection)
+def test_cached_fitness_is_the_fitness_a_fresh_evaluation_gives():
+    params = replace(CALIBRATED, population=150, max_generations=25, final_selection_pairs=0)
     result = evolve(CONDITION, 21, params)
     state = result.state
-    fresh = Problem(CONDITION, 21, params).fitness(state.commands, state.pointers, state.generation)
+    fresh = Scorer(CONDITION, 21, params).population(state.commands, state.pointers, state.generation)
     assert np.array_equal(state.fitness, fresh.fitness) and np.array_equal(state.reading_driven, fresh.reading_driven)
     assert np.array_equal(state.cells, fresh.cells)
-    if selection == "lexicase":  # the per-trial rewards lexicase chooses by are cached the same way
-        assert state.case_scores.shape == (params.population, params.training_pairs)
-        assert np.array_equal(state.case_scores, fresh.cases)
-        assert np.allclose(state.case_scores.mean(axis=1), state.fitness)
-    else:
-        assert state.case_scores is None
     saved = [row.evaluations for row in result.logbook[1:]]
     assert sum(saved) < (params.population - params.elite_count) * 25  # something was saved
 
@@ -570,125 +563,6 @@ def test_one_random_command_draws_what_a_batch_of_one_draws(distribution):
             int(v) for v in random_commands(batch, (1,), DEFAULT_LANGUAGE, distribution)[0])
         if k % 5 == 0:
             assert one.random() == batch.random()
-
-
-# ----------------------------------------------------------------------------- islands
-
-# Fixed noise here and below: the mechanisms' tests compare fitness with the run's fixed trials.
-ISLANDS = replace(CALIBRATED, training_noise="fixed", population=80, max_generations=14, training_pairs=15, islands=4,
-                  migration_interval=3, migrants=2, stagnation_limit=50)
-
-
-def test_islands_keep_their_own_elite_and_migrants_replace_the_next_islands_worst():
-    problem = Problem(CONDITION, 2, ISLANDS)
-    state, _ = initial_state(problem)
-    size = ISLANDS.island_size
-    migrations = 0
-    for _ in range(12):
-        new, _ = next_generation(problem, state)
-        g = new.generation
-        for island in range(ISLANDS.islands):
-            block = slice(island * size, (island + 1) * size)
-            # Each island's elite comes from that island only (before any migration).
-            order = island * size + np.argsort(-state.fitness[block], kind="stable")[: ISLANDS.elite_count]
-            front = island * size + np.arange(ISLANDS.elite_count)
-            if g % ISLANDS.migration_interval:
-                for j, i in zip(front, order, strict=True):
-                    assert np.array_equal(new.commands[j], state.commands[i]) and new.fitness[j] == state.fitness[i]
-        if g % ISLANDS.migration_interval == 0:
-            migrations += 1
-        state = new
-    assert migrations == 4
-    fresh, _ = problem.score(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), shaped=True)
-    assert np.array_equal(fresh, state.fitness)  # carried and migrated fitness = a fresh evaluation
-
-
-def test_islands_are_deterministic_and_resumable_and_differ_from_one_population():
-    a = evolve(CONDITION, 9, ISLANDS, threads=1)
-    b = evolve(CONDITION, 9, ISLANDS, threads=2)
-    assert [r.deterministic() for r in a.logbook] == [r.deterministic() for r in b.logbook]
-    piece = evolve(CONDITION, 9, ISLANDS, max_new_generations=5)
-    rest = evolve(CONDITION, 9, ISLANDS, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
-    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in a.logbook]
-    assert rest.best_genome == a.best_genome
-    one = evolve(CONDITION, 9, replace(ISLANDS, islands=1))
-    assert [r.deterministic() for r in one.logbook] != [r.deterministic() for r in a.logbook]
-
-
-def test_migration_sends_each_islands_best_to_the_next_islands_worst():
-    from monitorgp.evolve.loop import migrate
-
-    params = replace(ISLANDS, population=12, islands=3, migrants=2, migration_interval=5)
-    fitness = np.array([5., 1., 9., 3., 7., 2., 8., 0., 4., 6., 11., 10.])  # islands of 4
-    other = fitness * 10
-    commands = np.zeros((12, 30, 3), dtype=np.int64)
-    commands[:, 0, 0] = np.arange(12)  # each genome marked by its index
-    pointers = np.zeros((12, 3), dtype=np.int64)
-    keys = [bytes([i]) for i in range(12)]
-    unchanged = (fitness.copy(), commands.copy())
-    migrate(params, 4, commands, pointers, [fitness, other], keys)  # not a migration generation
-    assert np.array_equal(fitness, unchanged[0]) and np.array_equal(commands, unchanged[1])
-    migrate(params, 10, commands, pointers, [fitness, other], keys)
-    # island 0 (5 1 9 3) sends 9 and 5 over island 1's 0 and 2 (indices 7, 5); island 1 (7 2 8 0)
-    # sends 8 and 7 over island 2's 4 and 6 (8, 9); island 2 (4 6 11 10) sends 11, 10 over 1, 3.
-    assert fitness.tolist() == [5., 11., 9., 10., 7., 5., 8., 9., 8., 7., 11., 10.]
-    assert commands[:, 0, 0].tolist() == [0, 10, 2, 11, 4, 0, 6, 2, 6, 4, 10, 11]
-    assert np.array_equal(other, fitness * 10)
-    assert keys == [bytes([i]) for i in commands[:, 0, 0]]
-
-
-@pytest.mark.parametrize("bad", [dict(islands=3), dict(islands=0), dict(islands=40, population=40),
-                                 dict(migrants=20), dict(migration_interval=0)])
-def test_invalid_island_settings_are_refused(bad):
-    with pytest.raises(ValueError):
-        replace(ISLANDS, **bad)
-
-
-# ----------------------------------------------------------------------------- the end of shaping
-
-SHAPING = replace(CALIBRATED, training_noise="fixed", population=60, max_generations=40, training_pairs=15,
-                  stagnation_limit=12, shaping_patience=4)
-
-
-def test_shaping_ends_after_its_patience_and_the_search_goes_on_under_the_models_fitness():
-    problem = Problem(CONDITION, 3, SHAPING)
-    state, _ = initial_state(problem)
-    switched = None
-    while state.generation < SHAPING.max_generations and state.stagnation < SHAPING.stagnation_limit:
-        before = state
-        state, row = next_generation(problem, state)
-        if state.shaping_ended and not before.shaping_ended:
-            switched = state.generation
-            assert before.stagnation + 1 == SHAPING.shaping_patience and state.stagnation == 0
-            assert state.best_generation == state.generation
-            # The best so far is the better, by the model's fitness, of the old best and the population's best.
-            old = evaluate(before.best_genome, problem.fixed_trials(), problem.sim).fitness[0]
-            assert state.best_fitness == pytest.approx(max(old, state.fitness.max()))
-            assert row.evaluations > 0
-        if not state.shaping_ended:
-            assert state.stagnation <= SHAPING.shaping_patience
-    assert switched is not None and state.shaping_ended
-    fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.sim)
-    assert np.array_equal(fresh.fitness, state.fitness)  # the model's fitness, not the shaped reward
-    shaped, _ = problem.score(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), shaped=True)
-    assert not np.array_equal(shaped, state.fitness)
-
-
-def test_a_run_that_ends_shaping_resumes_exactly_and_the_setting_is_neutral_when_unset():
-    from monitorgp.experiment.runs import RunSpec
-
-    whole = evolve(CONDITION, 3, SHAPING)
-    assert whole.state.shaping_ended
-    piece = evolve(CONDITION, 3, SHAPING, max_new_generations=3)  # before the switch
-    assert not piece.state.shaping_ended
-    rest = evolve(CONDITION, 3, SHAPING, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
-    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in whole.logbook]
-    assert rest.best_genome == whole.best_genome and rest.best_fitness == whole.best_fitness
-    assert "shaping_patience" not in RunSpec(CONDITION, 3, CALIBRATED).definition()["ga"]
-    never = evolve(CONDITION, 3, replace(SHAPING, shaping_patience=None))
-    assert not never.state.shaping_ended
-    with pytest.raises(ValueError):
-        replace(SHAPING, shaping_patience=0)
 
 
 # ----------------------------------------------------------------------------- the behaviour archive
@@ -747,13 +621,15 @@ def test_a_run_with_an_archive_keeps_it_exact_and_resumes():
     archive = state.archive
     assert len(archive.filled) >= 3
     filled = archive.filled
-    problem = Problem(CONDITION, 4, ARCHIVED)
-    fitness, fresh = problem.score(GenomeBatch.uniform(archive.commands[filled], archive.pointers[filled]),
-                                   problem.fixed_trials(), shaped=True)
+    scorer = Scorer(CONDITION, 4, ARCHIVED)
+    fresh = evaluate(GenomeBatch.uniform(archive.commands[filled], archive.pointers[filled]), scorer.fixed_trials(),
+                     scorer.training_sim)
+    fitness = scorer.reward(fresh)
     assert np.array_equal(fitness, archive.fitness[filled])  # each member's fitness, and
     assert np.array_equal(behaviour_cells(fresh.measures), filled)  # each in its own cell
-    fitness, population = problem.score(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(),
-                                        shaped=True)
+    population = evaluate(GenomeBatch.uniform(state.commands, state.pointers), scorer.fixed_trials(),
+                          scorer.training_sim)
+    fitness = scorer.reward(population)
     assert np.array_equal(fitness, state.fitness)
     assert np.array_equal(behaviour_cells(population.measures), state.cells)
     for cell in filled:  # no member of the last population beats its cell's archive member
@@ -773,11 +649,11 @@ def test_a_shaped_tail_keeps_the_models_reward_near_the_goal_and_a_flatter_one_f
     params = replace(CALIBRATED, population=40, max_generations=5, training_pairs=15, training_tail_weight=0.5,
                      training_noise="fixed")
     result = evolve(CONDITION, 5, params)
-    problem = Problem(CONDITION, 5, params)
+    scorer = Scorer(CONDITION, 5, params)
     state = result.state
-    model = evaluate(GenomeBatch.uniform(state.commands, state.pointers), problem.fixed_trials(), problem.sim)
+    model = evaluate(GenomeBatch.uniform(state.commands, state.pointers), scorer.fixed_trials(), scorer.sim)
     d = model.measure("final_distance")
-    sim = problem.sim
+    sim = scorer.sim
     closeness = np.maximum(np.exp(-d), 0.5 * np.exp(-d / 3.0))
     expected = (sim.base_reward + sim.closeness_reward * closeness - model.measure("energy")
                 - sim.hit_penalty * model.measure("hits")).mean(axis=1)
@@ -789,13 +665,13 @@ def test_a_shaped_tail_keeps_the_models_reward_near_the_goal_and_a_flatter_one_f
                        "  LOOP EVA 3 TIMES\n  LOOP 5 TIMES\n  MOVE\n")
     trials = Condition(0.0, (2.0, 10.0)).trials(1, 20)
     batch = GenomeBatch.from_genomes([pr, parse_program("MAIN:\n  NOP\n")])
-    shaped, result = problem.score(batch, trials, shaped=True)
+    result = evaluate(batch, trials, scorer.training_sim)
+    shaped = scorer.reward(result)
     d = result.measure("final_distance")
     assert (d[0] < 1.0).all() and (d[1] > 2.0).all()
     assert shaped[0] == pytest.approx(result.fitness[0], abs=1e-9)  # the model's reward: PR ends within 1
     assert shaped[1] > result.fitness[1] + 1  # far away: the tail pays more
-    unshaped, _ = problem.score(batch, trials, shaped=False)
-    assert np.array_equal(unshaped, result.fitness)
+    assert np.array_equal(scorer.model_fitness(batch.commands, batch.pointers, trials), result.fitness)
     with pytest.raises(ValueError):
         replace(params, training_tail_weight=1.5)
 
@@ -818,73 +694,45 @@ def test_the_calibrated_search_finds_a_reading_strategy_better_than_any_blind_ap
     assert evolved.fitness[0] >= blind.test_fitness + 50, (format_program(best.best_genome), blind.test_fitness)
 
 
-def _lexicase_reference(rng, cases, count):
-    """ε-lexicase written plainly, drawing as evolve.operators.lexicase does."""
-    n, m = cases.shape
-    epsilon = np.median(np.abs(cases - np.median(cases, axis=0)), axis=0)
-    chosen = []
-    for _ in range(count):
-        pool, order = list(range(n)), list(range(m))
-        k = 0
-        while len(pool) > 1 and k < m:
-            j = k + int(rng.integers(0, m - k))
-            order[k], order[j] = order[j], order[k]
-            case = order[k]
-            k += 1
-            best = max(cases[i, case] for i in pool)
-            pool = [i for i in pool if cases[i, case] >= best - epsilon[case]]
-        chosen.append(pool[int(rng.integers(0, len(pool)))] if len(pool) > 1 else pool[0])
-    return np.array(chosen)
+# ----------------------------------------------------------------------------- the scoring seam
 
 
-def test_lexicase_keeps_specialists_a_tournament_on_the_mean_would_drop():
-    from monitorgp.evolve.operators import case_epsilon, lexicase
+def test_every_evaluation_of_a_run_goes_through_the_scorer_and_is_counted(monkeypatch):
+    import monitorgp.evolve.scoring as scoring
 
-    # 0 and 1 are each far best on half the trials; 2 is a generalist with the best mean; the rest
-    # are worse everywhere. Lexicase never picks the generalist nor the rest, a tournament mostly does.
-    cases = np.full((8, 6), 0.0)
-    cases[0, :3], cases[1, 3:] = 100.0, 100.0
-    cases[2] = 60.0
-    cases[3:] = np.arange(5)[:, None] * 0.1
-    assert cases[2].mean() > cases[0].mean()
-    chosen = lexicase(np.random.default_rng(1), cases, 2000)
-    assert set(np.unique(chosen)) == {0, 1}
-    assert 0.4 < np.mean(chosen == 0) < 0.6
-    assert np.mean(tournament(np.random.default_rng(1), cases.mean(axis=1), 2000, 2) == 2) > 0.2
-    assert np.allclose(case_epsilon(cases), np.median(np.abs(cases - np.median(cases, axis=0)), axis=0))
-    # within ε of the best a case keeps everyone: a column of equal scores decides nothing
-    flat = np.vstack([np.full(6, 5.0), np.full(6, 5.0)])
-    assert set(np.unique(lexicase(np.random.default_rng(2), flat, 200))) == {0, 1}
+    scored = []
+    real = scoring.evaluate
 
+    def counting(batch, trials, sim, threads):
+        scored.append(len(batch))
+        return real(batch, trials, sim, threads)
 
-def test_lexicase_draws_as_a_plain_reference_does():
-    from monitorgp.evolve.operators import lexicase
-
-    cases = np.random.default_rng(7).normal(size=(50, 12)).round(1)  # ties and near-ties on purpose
-    a, b = np.random.default_rng(3), np.random.default_rng(3)
-    assert np.array_equal(lexicase(a, cases, 300), _lexicase_reference(b, cases, 300))
-    assert a.random() == b.random()  # and leaves the generator where the reference does
+    monkeypatch.setattr(scoring, "evaluate", counting)
+    # resampled noise (a champion pool on the fixed trials), an archive and a final selection
+    params = replace(CALIBRATED, population=40, max_generations=12, training_pairs=10, training_noise="resample",
+                     resample_interval=3, final_selection_pairs=20, final_selection_unseen=True)
+    result = evolve(CONDITION, 6, params)
+    final = params.elite_count + 1  # the final elite and the best so far
+    assert sum(scored) == result.state.evaluations == sum(r.evaluations for r in result.logbook) + final
+    assert result.logbook[-1].total_evaluations == result.state.evaluations - final
+    # resumed in pieces, the counts are the same, field by field
+    scored.clear()
+    piece = evolve(CONDITION, 6, params, max_new_generations=5)
+    rest = evolve(CONDITION, 6, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
+    assert rest.state.evaluations == result.state.evaluations == sum(scored)
 
 
-LEXICASE = replace(CALIBRATED, population=80, max_generations=16, training_pairs=15, selection="lexicase",
-                   islands=2, archive_share=0.2, shaping_patience=2)
+def test_only_the_scorer_calls_the_evaluator():
+    import ast
+    from pathlib import Path
 
+    import monitorgp.evolve
 
-def test_lexicase_runs_are_deterministic_resumable_and_differ_from_tournament_runs():
-    a = evolve(CONDITION, 12, LEXICASE, threads=1)
-    b = evolve(CONDITION, 12, LEXICASE, threads=2)
-    assert [r.deterministic() for r in a.logbook] == [r.deterministic() for r in b.logbook]
-    assert a.best_genome == b.best_genome
-    assert a.state.shaping_ended  # the re-scoring at the end of shaping keeps the cases too
-    problem = Problem(CONDITION, 12, LEXICASE)
-    fresh = problem.fitness(a.state.commands, a.state.pointers, a.state.generation, shaped=False)
-    assert np.array_equal(a.state.case_scores, fresh.cases)
-    piece = evolve(CONDITION, 12, LEXICASE, max_new_generations=6)
-    rest = evolve(CONDITION, 12, LEXICASE, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
-    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in a.logbook]
-    assert rest.best_genome == a.best_genome
-    plain = evolve(CONDITION, 12, replace(LEXICASE, selection="tournament"))
-    assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in a.logbook]
-    assert "selection" not in to_dict(replace(LEXICASE, selection="tournament"))  # neutral: stored keys unchanged
-    with pytest.raises(ValueError, match="selection"):
-        replace(CALIBRATED, selection="roulette")
+    callers = set()
+    for path in Path(monitorgp.evolve.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").endswith("sim"):
+                if {"evaluate", "mean_fitness", "outcomes", "trace"} & {a.name for a in node.names}:
+                    callers.add(path.name)
+    assert callers == {"scoring.py"}

@@ -1,23 +1,55 @@
-"""The genetic algorithm: parameter set, variation operators, generation loop and its state."""
+"""The genetic algorithm: parameter set, variation operators, the scoring seam, the generation loop
+and its state."""
 
-from .loop import Problem, RunResult, evolve, initial_state, next_generation, stop_reason
-from .params import CALIBRATED, CALIBRATED_V1, GA_SETTINGS, PAPER_LITERAL, RESAMPLED, GAParams
+from .loop import RunResult, evolve, initial_state, next_generation, stop_reason
+from .operators import crossover, mutate
+from .params import (
+    CALIBRATED,
+    CALIBRATED_V1,
+    DEFAULT_SETTING,
+    GA_SETTINGS,
+    PAPER_LITERAL,
+    REMOVED_LEVERS,
+    RESAMPLED,
+    SETTING_MEANINGS,
+    SETTING_NAMES,
+    STORED_BASE,
+    GAParams,
+    build_params,
+    settings_markdown,
+    stored_params,
+    values_in_settings,
+    without_removed_levers,
+)
+from .scoring import Scorer
 from .state import LOG_FIELDS, GAState, LogRow
 
 __all__ = [
     "LOG_FIELDS",
     "CALIBRATED",
     "CALIBRATED_V1",
+    "DEFAULT_SETTING",
     "GA_SETTINGS",
     "PAPER_LITERAL",
+    "REMOVED_LEVERS",
     "RESAMPLED",
+    "SETTING_MEANINGS",
+    "SETTING_NAMES",
+    "STORED_BASE",
     "GAParams",
     "GAState",
     "LogRow",
-    "Problem",
     "RunResult",
+    "Scorer",
+    "build_params",
+    "crossover",
     "evolve",
     "initial_state",
+    "mutate",
     "next_generation",
+    "settings_markdown",
     "stop_reason",
+    "stored_params",
+    "values_in_settings",
+    "without_removed_levers",
 ]

@@ -1,4 +1,4 @@
-"""Variation and selection: random commands, tournament and lexicase selection, crossover and mutation.
+"""Variation and selection: random commands, tournament selection, crossover and mutation.
 
 All operators draw from the ``numpy.random.Generator`` they are given, in a fixed order, and
 keep every field canonical (in range), so genomes stay legal and lengths never change. The loops
@@ -75,9 +75,8 @@ def _draw_command(rng, moduli, nop_share, forced_eva3, takes_eva):
     op = _NOP if is_nop else drawn
     a = rng.integers(0, moduli[op, 0])
     b = rng.integers(0, moduli[op, 1])
-    if forced_eva3 >= 0.0:
-        if rng.random() < forced_eva3 and takes_eva[op]:
-            a = 3
+    if forced_eva3 >= 0.0 and rng.random() < forced_eva3 and takes_eva[op]:
+        a = 3
     return op, a, b
 
 
@@ -107,58 +106,6 @@ def tournament(rng: np.random.Generator, fitness: np.ndarray, count: int, size: 
     contestants = rng.integers(0, len(fitness), size=(count, size))
     winner = np.argmax(fitness[contestants], axis=1)
     return contestants[np.arange(count), winner]
-
-
-def case_epsilon(cases: np.ndarray) -> np.ndarray:
-    """Each case's ε for ε-lexicase: the median absolute deviation of the scores on it."""
-    return np.median(np.abs(cases - np.median(cases, axis=0)), axis=0)
-
-
-def lexicase(rng: np.random.Generator, cases: np.ndarray, count: int) -> np.ndarray:
-    """Indices of ``count`` parents chosen by ε-lexicase selection over ``cases`` (individuals ×
-    training trials, higher is better).
-
-    Each choice starts from the whole population and takes the trials one at a time in a fresh
-    random order, keeping only the individuals within ε of the best score on that trial (ε: the
-    trial's median absolute deviation over the population, fixed for the generation); it ends
-    when one individual is left or the trials run out, and a random one of those left is the
-    parent. A parent so chosen is the best at some combination of trials, not on average: it
-    keeps specialists alive that a tournament on mean fitness would drop.
-    """
-    return _lexicase(rng, np.ascontiguousarray(cases, dtype=np.float64), case_epsilon(cases), count)
-
-
-@njit(cache=True)
-def _lexicase(rng, cases, epsilon, count):
-    n, m = cases.shape
-    out = np.empty(count, dtype=np.int64)
-    pool = np.empty(n, dtype=np.int64)
-    order = np.empty(m, dtype=np.int64)
-    for s in range(count):
-        for i in range(n):
-            pool[i] = i
-        for k in range(m):
-            order[k] = k
-        size = n
-        k = 0
-        while size > 1 and k < m:
-            # The k-th case of this choice: a lazy Fisher-Yates shuffle draws only the cases used.
-            j = k + rng.integers(0, m - k)
-            order[k], order[j] = order[j], order[k]
-            case = order[k]
-            k += 1
-            best = -np.inf
-            for i in range(size):
-                best = max(best, cases[pool[i], case])
-            threshold = best - epsilon[case]
-            kept = 0
-            for i in range(size):
-                if cases[pool[i], case] >= threshold:
-                    pool[kept] = pool[i]
-                    kept += 1
-            size = kept
-        out[s] = pool[rng.integers(0, size)] if size > 1 else pool[0]
-    return out
 
 
 def crossover(rng: np.random.Generator, commands: np.ndarray, rate: float) -> np.ndarray:

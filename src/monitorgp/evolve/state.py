@@ -38,9 +38,6 @@ class GAState:
     # GAParams.reading_niche_fraction selects on. A checkpoint written before it existed reads
     # back as all zeros.
     reading_driven: np.ndarray | None = None
-    # Whether the shaped training reward has given way to the model's (GAParams.shaping_patience);
-    # a checkpoint written before it existed reads back as False: shaping on, as it always was.
-    shaping_ended: bool = False
     # (population,) each individual's cell of the behaviour grid (evolve.archive), always kept;
     # and the archive, the best genome found in each cell: None when the GA keeps none
     # (archive_share 0).
@@ -48,9 +45,6 @@ class GAState:
     archive_commands: np.ndarray | None = None
     archive_pointers: np.ndarray | None = None
     archive_fitness: np.ndarray | None = None
-    # (population, training pairs) each individual's training reward on each trial, what
-    # lexicase selection chooses by: None when the GA selects by tournament.
-    case_scores: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.reading_driven is None:
@@ -71,8 +65,12 @@ class GAState:
         return Archive(self.archive_commands, self.archive_pointers, self.archive_fitness)
 
     _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers", "reading_driven", "cells",
-               "archive_commands", "archive_pointers", "archive_fitness", "case_scores")
-    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness", "case_scores")
+               "archive_commands", "archive_pointers", "archive_fitness")
+    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness")
+    #: What checkpoints of removed levers (evolve.params.REMOVED_LEVERS) held: a scalar that must
+    #: have its neutral value (shaping never ended), an array that must be absent (no lexicase).
+    _REMOVED_SCALARS = {"shaping_ended": False}
+    _REMOVED_ARRAYS = ("case_scores",)
 
     def to_bytes(self) -> bytes:
         """Self-describing bytes: a JSON header, then the zlib-compressed arrays."""
@@ -106,6 +104,12 @@ class GAState:
                 raise ValueError(f"unknown checkpoint format {header.get('format')!r}")
             payload = zlib.decompress(data[4 + size :])
             values = dict(header["scalars"])
+            for name, neutral in cls._REMOVED_SCALARS.items():
+                if values.pop(name, neutral) != neutral:
+                    raise ValueError(f"it holds {name}, a state of a removed lever")
+            for name in cls._REMOVED_ARRAYS:
+                if name in header["arrays"]:
+                    raise ValueError(f"it holds {name}, a state of a removed lever")
             for name in cls._ARRAYS:
                 if name in cls._OPTIONAL and name not in header["arrays"]:
                     continue

@@ -1,0 +1,216 @@
+"""The GA's one way to score genomes: the evaluation seam.
+
+Every genome the GA scores — the initial population, the offspring, the champion's pool, the
+final choice — is scored by a :class:`Scorer`. It owns what scoring needs and what it saves:
+
+* the trials: the run's training pairs (with fixed noise, or a fresh draw every few generations)
+  and the final selection's pairs, each built once;
+* the training reward: the model's fitness, or the shaped one the GA trains on
+  (``training_closeness_scale``, ``training_tail_weight``), by the model's rule
+  (:func:`monitorgp.sim.trial_fitness`);
+* the behaviour cache: under unchanged noise a genome that runs the same commands as one already
+  scored takes its score instead of being evaluated again;
+* the count of evaluations: one per genome evaluated over a set of trials, however it is asked.
+
+The evaluator is called here and nowhere else in the GA, so this is also the only place its
+parallelism enters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from ..language import GenomeBatch, behaviour_keys
+from ..sim import (
+    DEFAULT_PARAMS,
+    TRAIN_STREAM,
+    Condition,
+    Evaluation,
+    SimParams,
+    Trials,
+    closeness,
+    evaluate,
+    trial_fitness,
+)
+from .archive import behaviour_cells
+from .params import CALIBRATED, GAParams
+from .state import GAState
+
+#: Training noise of generation g in "resample" mode comes from noise stream RESAMPLE_BASE + g.
+RESAMPLE_BASE = 1_000_000
+#: In "resample" mode, how many of a generation's best are re-scored on the fixed training trials.
+CHAMPION_POOL = 8
+
+
+class Scored(NamedTuple):
+    """What the GA keeps of each scored genome, one row per genome."""
+
+    fitness: np.ndarray  # training fitness
+    reading_driven: np.ndarray  # share of trials moved by a reading (GAState.reading_driven)
+    cells: np.ndarray  # behaviour cell (evolve.archive)
+
+    def rows(self, index) -> Scored:
+        return Scored(*(v[index] for v in self))
+
+
+class Offspring(NamedTuple):
+    """The next population as bred from the last one, before it is scored."""
+
+    sources: np.ndarray  # for each member, the index in the last population it was copied from
+    commands: np.ndarray
+    pointers: np.ndarray
+    varied: np.ndarray  # which members crossover or mutation changed (or came from the archive)
+
+
+@dataclass
+class Scorer:
+    """Scores genomes for one run (condition, seed, parameters); counts every evaluation."""
+
+    condition: Condition
+    seed: int
+    params: GAParams = CALIBRATED
+    sim: SimParams = DEFAULT_PARAMS
+    threads: int | None = None
+    evaluations: int = 0  # genomes evaluated so far, each over the trials it was scored on
+    _fixed: Trials | None = field(default=None, repr=False)
+    _drawn: tuple[int, Trials] | None = field(default=None, repr=False)  # (draw, its trials): resampled noise
+    # (generation, behaviour keys of its population): carried from one generation to the next, so
+    # only the varied genomes' keys are computed; rebuilt from the state after a resume.
+    _keys: tuple[int, list[bytes]] | None = field(default=None, repr=False)
+
+    # ------------------------------------------------------------------------- trials
+
+    def fixed_trials(self) -> Trials:
+        """The run's training pairs with its fixed noise (noise stream 0)."""
+        if self._fixed is None:
+            self._fixed = self.condition.trials(self.seed, self.params.training_pairs, self.sim)
+        return self._fixed
+
+    def training_trials(self, generation: int) -> Trials:
+        """The trials generation ``generation`` is scored on."""
+        if self.params.training_noise == "fixed":
+            return self.fixed_trials()
+        draw = generation - generation % self.params.resample_interval
+        if self._drawn is None or self._drawn[0] != draw:
+            self._drawn = (draw, self.condition.trials(self.seed, self.params.training_pairs, self.sim,
+                                                       TRAIN_STREAM, noise_stream=RESAMPLE_BASE + draw))
+        return self._drawn[1]
+
+    def fresh_noise(self, generation: int) -> bool:
+        """Whether generation ``generation`` is scored on other noise than the one before it."""
+        return self.params.training_noise == "resample" and generation % self.params.resample_interval == 0
+
+    def selection_trials(self) -> Trials:
+        """The final selection's pairs of the training stream: after the training pairs if they
+        must be unseen, else beginning with them."""
+        p = self.params
+        if p.final_selection_unseen:
+            return self.condition.trials(self.seed, p.final_selection_pairs, self.sim, first=p.training_pairs)
+        return self.condition.trials(self.seed, max(p.final_selection_pairs, p.training_pairs), self.sim)
+
+    # ------------------------------------------------------------------------- scoring
+
+    @property
+    def training_sim(self) -> SimParams:
+        """The model the evaluator runs for training: with the flatter reward everywhere the
+        evaluator computes it; with a shaped tail it runs the model and :meth:`reward` reshapes."""
+        scale = self.params.training_closeness_scale
+        if scale is None or self.params.training_tail_weight > 0:
+            return self.sim
+        return replace(self.sim, closeness_scale=scale)
+
+    def _evaluate(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials, sim: SimParams) -> Evaluation:
+        """The one call of the evaluator, and the one place evaluations are counted."""
+        self.evaluations += len(commands)
+        return evaluate(GenomeBatch.uniform(commands, pointers), trials, sim, self.threads)
+
+    def reward(self, result: Evaluation) -> np.ndarray:
+        """Each genome's training fitness from its evaluation under :attr:`training_sim`."""
+        weight, scale = self.params.training_tail_weight, self.params.training_closeness_scale
+        if weight == 0 or scale is None:
+            return result.fitness
+        distance = result.measure("final_distance")
+        shaped = np.maximum(closeness(distance, self.sim.closeness_scale), weight * closeness(distance, scale))
+        return trial_fitness(distance, result.measure("energy"), result.measure("hits"), self.sim,
+                             shaped).mean(axis=1)
+
+    def training_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> np.ndarray:
+        return self.reward(self._evaluate(commands, pointers, trials, self.training_sim))
+
+    def model_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> np.ndarray:
+        """The model's own fitness (SPEC §5), as the retest judges: no shaping."""
+        return self._evaluate(commands, pointers, trials, self.sim).fitness
+
+    def population(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> Scored:
+        """Every genome of a population scored on generation ``generation``'s trials."""
+        result = self._evaluate(commands, pointers, self.training_trials(generation), self.training_sim)
+        return Scored(self.reward(result), (result.measure("pr_distance") > 0).mean(axis=1),
+                      behaviour_cells(result.measures))
+
+    def offspring(self, parents: GAState, offspring: Offspring, generation: int) -> Scored:
+        """The next population scored, evaluating only what is new.
+
+        On fresh noise everyone is evaluated. Otherwise a genome's score has not changed since
+        the last generation: elites and unvaried copies keep their parent's, and so does a
+        varied genome that runs the same commands as one of the last generation (a change in
+        dead code) or as another new one: one genome per new behaviour is evaluated.
+        """
+        if self.fresh_noise(generation):
+            self._keys = None
+            return self.population(offspring.commands, offspring.pointers, generation)
+        last = Scored(parents.fitness, parents.reading_driven, parents.cells)
+        scored = last.rows(offspring.sources)
+        old_keys = self._population_keys(parents)
+        keys = [old_keys[i] for i in offspring.sources.tolist()]
+        varied = np.flatnonzero(offspring.varied).tolist()
+        new_keys = self._keys_of(offspring.commands[varied], offspring.pointers[varied])
+        known = {key: i for i, key in enumerate(old_keys)}
+        copies, originals, first, targets, slots = [], [], [], [], []
+        fresh: dict[bytes, int] = {}  # new behaviour -> its place in `first`
+        for i, key in zip(varied, new_keys, strict=True):
+            keys[i] = key
+            if key in known:
+                copies.append(i)
+                originals.append(known[key])
+                continue
+            if key not in fresh:
+                fresh[key] = len(first)
+                first.append(i)
+            targets.append(i)
+            slots.append(fresh[key])
+        for values, before in zip(scored, last, strict=True):
+            values[copies] = before[originals]
+        if first:
+            computed = self.population(offspring.commands[first], offspring.pointers[first], generation)
+            for values, new in zip(scored, computed, strict=True):
+                values[targets] = new[slots]
+        self._keys = (generation, keys)
+        return scored
+
+    def _population_keys(self, state: GAState) -> list[bytes]:
+        if self._keys is None or self._keys[0] != state.generation:
+            self._keys = (state.generation, self._keys_of(state.commands, state.pointers))
+        return self._keys[1]
+
+    def _keys_of(self, commands: np.ndarray, pointers: np.ndarray) -> list[bytes]:
+        """Keys equal exactly for genomes that run the same commands (language.behaviour_keys)."""
+        return behaviour_keys(GenomeBatch.uniform(commands, pointers), self.sim.language)
+
+    def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray) -> tuple[int, float]:
+        """(index, training fitness) of a generation's best individual.
+
+        Under fixed noise that is the best of ``fitness``. When the noise is resampled, the best
+        of one generation's draw is partly luck (the winner's curse); so the CHAMPION_POOL best
+        of the draw are scored on the run's fixed training trials (noise stream 0) and the best
+        there is the champion: "training fitness" always means fitness on the fixed trials.
+        """
+        if self.params.training_noise == "fixed":
+            best = int(np.argmax(fitness))
+            return best, float(fitness[best])
+        pool = np.argsort(-fitness, kind="stable")[:CHAMPION_POOL]
+        fixed = self.training_fitness(commands[pool], pointers[pool], self.fixed_trials())
+        best = int(np.argmax(fixed))
+        return int(pool[best]), float(fixed[best])
