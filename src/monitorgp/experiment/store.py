@@ -11,6 +11,11 @@ Safe by construction:
   leaves either the old or the new rows, never half of them.
 
 Only one process writes a store (the coordinating one); workers return results to it.
+
+The schema, and how a file is recognised and opened, are in :mod:`.database`; this module holds
+:class:`Store`, the reading and writing of its records (runs, experiments, yardsticks, optima,
+logbooks, checkpoints, retests). The public names of :mod:`.database` can be imported from here
+too.
 """
 
 from __future__ import annotations
@@ -19,7 +24,6 @@ import hashlib
 import json
 import os
 import sqlite3
-import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -27,103 +31,33 @@ from pathlib import Path
 from typing import Any
 
 from ..evolve import LOG_FIELDS, GAState, LogRow
-
-APPLICATION = "monitorgp"
-SCHEMA_VERSION = 2
-SQLITE_MAGIC = b"SQLite format 3\x00"
-
-SCHEMA = """
-CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE runs (
-    id INTEGER PRIMARY KEY,
-    key TEXT NOT NULL UNIQUE,           -- sha256 of the canonical JSON definition
-    definition TEXT NOT NULL,           -- JSON: condition, seed, GA and simulator parameters
-    noise REAL NOT NULL,
-    distance_lo REAL NOT NULL,
-    distance_hi REAL NOT NULL,
-    seed INTEGER NOT NULL,
-    status TEXT NOT NULL CHECK (status IN ('running', 'finished')),
-    created TEXT NOT NULL,
-    updated TEXT NOT NULL,
-    generations INTEGER,
-    stop_reason TEXT,
-    evaluations INTEGER,
-    best_fitness REAL,                  -- training fitness of the best genome
-    best_program TEXT,                  -- canonical text
-    best_genome TEXT,                   -- JSON {"commands": [[op, a, b], ...], "pointers": [...]}
-    test_seed INTEGER,
-    test_fitness REAL                   -- mean over the retest pairs
-);
-CREATE TABLE logbook (
-    run_id INTEGER NOT NULL REFERENCES runs(id),
-    generation INTEGER NOT NULL,
-    best REAL NOT NULL, mean REAL NOT NULL, median REAL NOT NULL, best_so_far REAL NOT NULL,
-    mutation_rate REAL NOT NULL, crossover_rate REAL NOT NULL,
-    evaluations INTEGER NOT NULL, total_evaluations INTEGER NOT NULL,
-    stagnation INTEGER NOT NULL, seconds REAL NOT NULL,
-    PRIMARY KEY (run_id, generation)
-);
-CREATE TABLE checkpoints (
-    run_id INTEGER PRIMARY KEY REFERENCES runs(id),
-    generation INTEGER NOT NULL,
-    state BLOB NOT NULL,
-    created TEXT NOT NULL
-);
-CREATE TABLE retests (
-    run_id INTEGER NOT NULL REFERENCES runs(id),
-    trial INTEGER NOT NULL,
-    start_distance REAL NOT NULL,
-    final_distance REAL NOT NULL, hits INTEGER NOT NULL, monitors INTEGER NOT NULL,
-    readings INTEGER NOT NULL, monitor_cost REAL NOT NULL, energy REAL NOT NULL,
-    steps INTEGER NOT NULL, moves INTEGER NOT NULL, distance_travelled REAL NOT NULL,
-    pr_distance REAL NOT NULL, pr_units REAL NOT NULL, end_reason TEXT NOT NULL,
-    fitness REAL NOT NULL,
-    PRIMARY KEY (run_id, trial)
-);
-CREATE TABLE experiments (
-    id INTEGER PRIMARY KEY,
-    name TEXT NOT NULL UNIQUE,
-    definition TEXT NOT NULL,           -- JSON: the grid, seeds, GA and simulator parameters
-    description TEXT NOT NULL,
-    created TEXT NOT NULL
-);
-CREATE TABLE experiment_runs (
-    experiment_id INTEGER NOT NULL REFERENCES experiments(id),
-    cell INTEGER NOT NULL,              -- index in Experiment.cells()
-    replicate INTEGER NOT NULL,
-    run_id INTEGER NOT NULL REFERENCES runs(id),
-    PRIMARY KEY (experiment_id, cell, replicate)
-);
-"""
-
-#: Tables added after schema 2 was released, created on first use (older stores lack them).
-ADDITIVE_SCHEMA = """
-CREATE TABLE IF NOT EXISTS yardsticks (
-    experiment_id INTEGER NOT NULL REFERENCES experiments(id),
-    cell INTEGER NOT NULL,
-    data TEXT NOT NULL,                 -- JSON of monitorgp.yardsticks.CellYardsticks
-    created TEXT NOT NULL,
-    PRIMARY KEY (experiment_id, cell)
-);
-CREATE TABLE IF NOT EXISTS optima (
-    key TEXT PRIMARY KEY,               -- sha256 of the canonical JSON definition
-    definition TEXT NOT NULL,           -- JSON: condition, model, training and test pairs, baselines version
-    data TEXT NOT NULL,                 -- JSON: every tuned baseline family of the condition (yardsticks.optimum)
-    created TEXT NOT NULL
+from . import database
+from .database import (
+    ADDITIVE_SCHEMA,
+    APPLICATION,
+    RETEST_FIELDS,
+    SCHEMA,
+    SCHEMA_VERSION,
+    SQLITE_MAGIC,
+    StoreError,
+    inspect,
+    now,
+    sqlite_reason,
 )
-"""
 
-RETEST_FIELDS = ("start_distance", "final_distance", "hits", "monitors", "readings",
-                 "monitor_cost", "energy", "steps", "moves", "distance_travelled", "pr_distance",
-                 "pr_units", "end_reason", "fitness")
-
-
-class StoreError(Exception):
-    """The store cannot be used as asked; the message is one line naming the file."""
-
-
-def _now() -> str:
-    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+__all__ = [
+    "ADDITIVE_SCHEMA",
+    "APPLICATION",
+    "RETEST_FIELDS",
+    "SCHEMA",
+    "SCHEMA_VERSION",
+    "SQLITE_MAGIC",
+    "RunRecord",
+    "Store",
+    "StoreError",
+    "definition_key",
+    "inspect",
+]
 
 
 def definition_key(definition: dict[str, Any]) -> str:
@@ -151,42 +85,6 @@ class RunRecord:
         return self.status == "finished"
 
 
-def inspect(path: Path) -> str:
-    """'new' (absent or empty file), or 'ours'; raises StoreError for anything else."""
-    if not path.exists():
-        return "new"
-    if path.is_dir():
-        raise StoreError(f"{path}: is a directory, not a results database")
-    try:
-        with open(path, "rb") as handle:
-            head = handle.read(len(SQLITE_MAGIC))
-    except OSError as exc:
-        raise StoreError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    if not head:
-        return "new"
-    if head != SQLITE_MAGIC:
-        raise StoreError(f"{path}: not a monitorgp results database (not an SQLite file)")
-    try:
-        conn = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5)
-        try:
-            tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-            if "meta" not in tables:
-                raise StoreError(f"{path}: not a monitorgp results database (an SQLite file of something else)")
-            meta = dict(conn.execute("SELECT key, value FROM meta"))
-        finally:
-            conn.close()
-    except sqlite3.DatabaseError as exc:
-        raise StoreError(f"{path}: cannot read as a results database ({exc})") from None
-    if meta.get("application") != APPLICATION:
-        raise StoreError(f"{path}: not a monitorgp results database (application {meta.get('application')!r})")
-    version = meta.get("schema_version")
-    if version != str(SCHEMA_VERSION):
-        raise StoreError(
-            f"{path}: results database of schema version {version}, this monitorgp reads version {SCHEMA_VERSION}"
-        )
-    return "ours"
-
-
 class Store:
     """A monitorgp results database. Use :meth:`open`; close with :meth:`close` or ``with``."""
 
@@ -199,57 +97,12 @@ class Store:
     @staticmethod
     def check(path: str | os.PathLike[str], create: bool = True, readonly: bool = False) -> str:
         """What :meth:`open` would find ('new' or 'ours'), or its StoreError; writes nothing."""
-        path = Path(path)
-        kind = inspect(path)
-        if kind == "new":
-            if not create or readonly:
-                raise StoreError(f"{path}: no such results database")
-            parent = path.parent if str(path.parent) else Path(".")
-            if not parent.is_dir():
-                raise StoreError(f"{path}: directory {parent} does not exist")
-            if not os.access(parent, os.W_OK):
-                raise StoreError(f"{path}: cannot create a database in {parent} (read-only)")
-        elif not readonly and not (os.access(path, os.W_OK) and os.access(path.parent if str(path.parent) else ".", os.W_OK)):
-            raise StoreError(f"{path}: the results database is read-only")
-        return kind
+        return database.check(Path(path), create, readonly)
 
     @classmethod
     def open(cls, path: str | os.PathLike[str], create: bool = True, readonly: bool = False) -> Store:
         path = Path(path)
-        kind = cls.check(path, create, readonly)
-        uri = f"file:{path}?mode=ro" if readonly else f"file:{path}?mode=rwc"
-        try:
-            conn = sqlite3.connect(uri, uri=True, timeout=10, isolation_level=None)
-            conn.execute("PRAGMA foreign_keys = ON")
-            if not readonly:
-                conn.execute("PRAGMA busy_timeout = 10000")
-                if kind == "new":
-                    cls._create(conn)
-                for statement in ADDITIVE_SCHEMA.split(";"):
-                    if statement.strip():
-                        conn.execute(statement)
-                if conn.execute("PRAGMA journal_mode = WAL").fetchone()[0].lower() != "wal":
-                    raise StoreError(f"{path}: cannot switch the database to WAL mode")
-                conn.execute("PRAGMA synchronous = NORMAL")
-        except sqlite3.OperationalError as exc:
-            raise StoreError(f"{path}: {_sqlite_reason(exc)}") from None
-        return cls(path, conn)
-
-    @staticmethod
-    def _create(conn: sqlite3.Connection) -> None:
-        conn.execute("BEGIN IMMEDIATE")
-        try:
-            for statement in SCHEMA.split(";"):
-                if statement.strip():
-                    conn.execute(statement)
-            conn.executemany(
-                "INSERT INTO meta (key, value) VALUES (?, ?)",
-                [("application", APPLICATION), ("schema_version", str(SCHEMA_VERSION)), ("created", _now())],
-            )
-            conn.execute("COMMIT")
-        except BaseException:
-            conn.execute("ROLLBACK")
-            raise
+        return cls(path, database.connect(path, create, readonly))
 
     def close(self) -> None:
         self.conn.close()
@@ -265,7 +118,7 @@ class Store:
         try:
             self.conn.execute("BEGIN IMMEDIATE")
         except sqlite3.OperationalError as exc:
-            raise StoreError(f"{self.path}: {_sqlite_reason(exc)}") from None
+            raise StoreError(f"{self.path}: {sqlite_reason(exc)}") from None
         try:
             yield self.conn
         except BaseException:
@@ -274,7 +127,7 @@ class Store:
         try:
             self.conn.execute("COMMIT")
         except sqlite3.OperationalError as exc:
-            raise StoreError(f"{self.path}: {_sqlite_reason(exc)}") from None
+            raise StoreError(f"{self.path}: {sqlite_reason(exc)}") from None
 
     # ------------------------------------------------------------------ runs
 
@@ -321,7 +174,7 @@ class Store:
             "INSERT INTO runs (key, definition, noise, distance_lo, distance_hi, seed, status, created, updated)"
             " VALUES (?, ?, ?, ?, ?, ?, 'running', ?, ?)",
             (key, json.dumps(definition, sort_keys=True), condition["noise"],
-             condition["distance"][0], condition["distance"][1], definition["seed"], _now(), _now()),
+             condition["distance"][0], condition["distance"][1], definition["seed"], now(), now()),
         )
         return int(cursor.lastrowid)
 
@@ -355,7 +208,7 @@ class Store:
             else:
                 experiment_id = int(conn.execute(
                     "INSERT INTO experiments (name, definition, description, created) VALUES (?, ?, ?, ?)",
-                    (name, json.dumps(definition, sort_keys=True), description, _now()),
+                    (name, json.dumps(definition, sort_keys=True), description, now()),
                 ).lastrowid)
             for cell, replicate, run_definition in runs:
                 run_id = self._ensure_run(conn, run_definition)
@@ -394,7 +247,7 @@ class Store:
     def save_yardsticks(self, experiment_id: int, cell: int, data: dict[str, Any]) -> None:
         with self.transaction() as conn:
             conn.execute("INSERT OR REPLACE INTO yardsticks (experiment_id, cell, data, created) VALUES (?, ?, ?, ?)",
-                         (experiment_id, cell, json.dumps(data), _now()))
+                         (experiment_id, cell, json.dumps(data), now()))
 
     def yardsticks(self, experiment_id: int) -> dict[int, dict[str, Any]]:
         """Stored yardsticks of an experiment, by cell (empty if none, or an older store)."""
@@ -408,7 +261,7 @@ class Store:
         """Keep the tuned optimum of one (condition, model) under its definition's key."""
         with self.transaction() as conn:
             conn.execute("INSERT OR REPLACE INTO optima (key, definition, data, created) VALUES (?, ?, ?, ?)",
-                         (definition_key(definition), json.dumps(definition, sort_keys=True), json.dumps(data), _now()))
+                         (definition_key(definition), json.dumps(definition, sort_keys=True), json.dumps(data), now()))
 
     def optimum(self, definition: dict[str, Any]) -> dict[str, Any] | None:
         """The stored optimum of this definition, or None (also for an older read-only store)."""
@@ -452,9 +305,9 @@ class Store:
             self._insert_rows(conn, run_id, rows)
             conn.execute(
                 "INSERT OR REPLACE INTO checkpoints (run_id, generation, state, created) VALUES (?, ?, ?, ?)",
-                (run_id, state.generation, encoded if encoded is not None else state.to_bytes(), _now()),
+                (run_id, state.generation, encoded if encoded is not None else state.to_bytes(), now()),
             )
-            conn.execute("UPDATE runs SET updated = ?, generations = ? WHERE id = ?", (_now(), state.generation, run_id))
+            conn.execute("UPDATE runs SET updated = ?, generations = ? WHERE id = ?", (now(), state.generation, run_id))
 
     def finish_run(
         self,
@@ -480,7 +333,7 @@ class Store:
                 "UPDATE runs SET status = 'finished', updated = ?, generations = ?, stop_reason = ?,"
                 " evaluations = ?, best_fitness = ?, best_program = ?, best_genome = ?, test_seed = ?,"
                 " test_fitness = ? WHERE id = ?",
-                (_now(), state.generation, stop_reason, state.evaluations, state.best_fitness,
+                (now(), state.generation, stop_reason, state.evaluations, state.best_fitness,
                  best_program, json.dumps(genome), test_seed, test_fitness, run_id),
             )
             # The checkpoint is only needed to resume; a finished run keeps its result instead.
@@ -513,12 +366,3 @@ def _first_difference(old: Any, new: Any, path: str = "") -> str:
             if old.get(key) != new.get(key):
                 return _first_difference(old.get(key), new.get(key), f"{path}.{key}" if path else key)
     return f"{path or 'definition'}: stored {json.dumps(old)}, now {json.dumps(new)}"
-
-
-def _sqlite_reason(exc: sqlite3.Error) -> str:
-    text = str(exc)
-    if "locked" in text or "busy" in text:
-        return "the results database is locked by another process"
-    if "readonly" in text or "read-only" in text:
-        return "the results database is read-only"
-    return text
