@@ -19,7 +19,7 @@ from typing import Any
 
 from ..evolve import GAState, LogRow
 from ..language import format_program
-from .design import Experiment
+from .design import Cell, Experiment
 from .runs import RunSpec, advance, retest, until_next_checkpoint
 from .store import Store
 
@@ -161,10 +161,24 @@ def run_experiment(
         experiment.definition(), experiment.description,
         [(cell.index, replicate, spec.definition()) for cell, replicate, spec in runs],
     )
-    specs = {(cell.index, replicate): spec for cell, replicate, spec in runs}
     progress = Progress(total=len(runs))
-    queue: deque[RunSlot] = deque()
     best_test: dict[int, tuple[float, float]] = {}
+    slots = _resume(store, experiment_id, runs, progress, best_test)
+    progress.done_at_start = progress.done
+    sides = side_tasks(experiment_id) if side_tasks is not None else []
+    if slots and executor.workers > 1:
+        sides = warm_up_tasks() + sides
+    queue = _longest_first(slots, sides)
+    _Scheduler(store, executor, checkpoint_every, progress, best_test, on_progress, queue).run()
+    return experiment_id
+
+
+def _resume(store: Store, experiment_id: int, runs: list[tuple[Cell, int, RunSpec]], progress: Progress,
+            best_test: dict[int, tuple[float, float]]) -> list[RunSlot]:
+    """The runs of the experiment still to do, each from its checkpoint (or from the start);
+    the finished ones are counted in ``progress`` instead."""
+    specs = {(cell.index, replicate): spec for cell, replicate, spec in runs}
+    slots = []
     for cell, replicate, record in store.experiment_runs(experiment_id):
         if record.finished:
             progress.done += 1
@@ -176,71 +190,96 @@ def run_experiment(
         slot = RunSlot(cell, replicate, record.id, specs[(cell, replicate)], state)
         if state is not None:
             progress.note_best(cell, state.best_fitness)
-        queue.append(slot)
-    progress.done_at_start = progress.done
+        slots.append(slot)
+    return slots
+
+
+def _longest_first(slots: list[RunSlot], sides: list[SideTask]) -> deque[RunSlot | SideTask]:
+    """All the work in the order it is started: by path length, longest first; at equal length
+    runs before side tasks, runs by cell and replicate, side tasks in the order given."""
     # Longest first: runs on long paths take the longest (long programs, many MOVEs), and a long run
     # started last would leave the other workers idle at the end. Results do not depend on order.
-    sides = side_tasks(experiment_id) if side_tasks is not None else []
-    if queue and executor.workers > 1:
-        sides = warm_up_tasks() + sides
-    order = sorted([((-s.spec.condition.distance[1], 0, s.cell, s.replicate), s) for s in queue]
+    order = sorted([((-s.spec.condition.distance[1], 0, s.cell, s.replicate), s) for s in slots]
                    + [((-t.distance, 1, i, 0), t) for i, t in enumerate(sides)], key=lambda item: item[0])
-    queue = deque(item for _, item in order)
-    in_flight: dict[Any, tuple[RunSlot | SideTask, float]] = {}
+    return deque(item for _, item in order)
 
-    def launch(slot: RunSlot | SideTask) -> None:
-        if isinstance(slot, SideTask):
-            in_flight[executor.submit(slot.fn, *slot.args)] = (slot, time.perf_counter())
+
+class _Scheduler:
+    """Keeps the workers busy with the queued work and writes each result to the store as it
+    arrives: a run's chunk (and the run's next chunk goes to the worker), a finished run, or a
+    side task's result."""
+
+    def __init__(self, store: Store, executor, checkpoint_every: int, progress: Progress,
+                 best_test: dict[int, tuple[float, float]], on_progress: Callable[[Progress], None] | None,
+                 queue: deque[RunSlot | SideTask]):
+        self.store = store
+        self.executor = executor
+        self.checkpoint_every = checkpoint_every
+        self.progress = progress
+        self.best_test = best_test
+        self.on_progress = on_progress
+        self.queue = queue
+        self.in_flight: dict[Any, RunSlot | SideTask] = {}  # by future
+        self.run_started: dict[int, float] = {}  # by run id: when its first chunk here was launched
+
+    def run(self) -> None:
+        """Do all the queued work; whatever is still in flight when this stops (an error, an
+        interrupt) is cancelled."""
+        try:
+            while self.queue and len(self.in_flight) < self.executor.workers:
+                self._launch_next()
+            self._report()
+            while self.in_flight:
+                for future in self.executor.wait_first(list(self.in_flight)):
+                    item = self.in_flight.pop(future)
+                    if isinstance(item, SideTask):
+                        item.on_done(future.result())
+                        freed = True
+                    else:
+                        freed = self._chunk_done(item, future.result())
+                    if freed and self.queue:
+                        self._launch_next()
+                self._report()
+        finally:
+            for future in self.in_flight:
+                future.cancel()
+
+    def _launch_next(self) -> None:
+        item = self.queue.popleft()
+        if isinstance(item, RunSlot):
+            self.run_started[item.run_id] = time.perf_counter()
+        self._launch(item)
+
+    def _launch(self, item: RunSlot | SideTask) -> None:
+        if isinstance(item, SideTask):
+            self.in_flight[self.executor.submit(item.fn, *item.args)] = item
             return
-        state = slot.encoded if slot.encoded is not None else slot.state.to_bytes() if slot.state is not None else None
-        future = executor.submit(run_chunk, slot.spec, state, until_next_checkpoint(slot.state, checkpoint_every))
-        in_flight[future] = (slot, time.perf_counter())
+        state = item.encoded if item.encoded is not None else item.state.to_bytes() if item.state is not None else None
+        generations = until_next_checkpoint(item.state, self.checkpoint_every)
+        self.in_flight[self.executor.submit(run_chunk, item.spec, state, generations)] = item
 
-    def report() -> None:
-        progress.in_flight = len(in_flight)
-        if on_progress is not None:
-            on_progress(progress)
+    def _chunk_done(self, slot: RunSlot, result: ChunkResult) -> bool:
+        """Store a chunk's rows and checkpoint and launch the run's next chunk, or store the
+        finished run's result. Returns whether the run finished (its worker is free)."""
+        state = GAState.from_bytes(result.state)
+        slot.state, slot.encoded = state, result.state
+        self.progress.note_best(slot.cell, state.best_fitness)
+        if result.stop_reason is None:
+            self.store.save_progress(slot.run_id, result.rows, state, result.state)
+            self._launch(slot)
+            return False
+        self.store.finish_run(slot.run_id, result.rows, state, result.stop_reason,
+                              result.best_program, slot.spec.test_seed, result.retest)
+        record = self.store.run_by_id(slot.run_id)
+        _note_test(self.best_test, self.progress, slot.cell, record.best_fitness, record.test_fitness)
+        self.progress.done += 1
+        self.progress.seconds_per_run.append(time.perf_counter() - self.run_started.pop(slot.run_id))
+        return True
 
-    run_started: dict[int, float] = {}
-    try:
-        def launch_next() -> None:
-            slot = queue.popleft()
-            if isinstance(slot, RunSlot):
-                run_started[slot.run_id] = time.perf_counter()
-            launch(slot)
-
-        while queue and len(in_flight) < executor.workers:
-            launch_next()
-        report()
-        while in_flight:
-            for future in executor.wait_first(list(in_flight)):
-                slot, _ = in_flight.pop(future)
-                if isinstance(slot, SideTask):
-                    slot.on_done(future.result())
-                    if queue:
-                        launch_next()
-                    continue
-                result: ChunkResult = future.result()
-                state = GAState.from_bytes(result.state)
-                slot.state, slot.encoded = state, result.state
-                progress.note_best(slot.cell, state.best_fitness)
-                if result.stop_reason is None:
-                    store.save_progress(slot.run_id, result.rows, state, result.state)
-                    launch(slot)
-                    continue
-                store.finish_run(slot.run_id, result.rows, state, result.stop_reason,
-                                 result.best_program, slot.spec.test_seed, result.retest)
-                record = store.run_by_id(slot.run_id)
-                _note_test(best_test, progress, slot.cell, record.best_fitness, record.test_fitness)
-                progress.done += 1
-                progress.seconds_per_run.append(time.perf_counter() - run_started.pop(slot.run_id))
-                if queue:
-                    launch_next()
-            report()
-    finally:
-        for future in in_flight:
-            future.cancel()
-    return experiment_id
+    def _report(self) -> None:
+        self.progress.in_flight = len(self.in_flight)
+        if self.on_progress is not None:
+            self.on_progress(self.progress)
 
 
 def _note_test(best_test: dict[int, tuple[float, float]], progress: Progress, cell: int,
