@@ -2,7 +2,7 @@
 and its state."""
 
 from .loop import RunResult, evolve, initial_state, next_generation, stop_reason
-from .operators import crossover, mutate
+from .operators import warm_up
 from .params import (
     CALIBRATED,
     CALIBRATED_V1,
@@ -42,14 +42,13 @@ __all__ = [
     "RunResult",
     "Scorer",
     "build_params",
-    "crossover",
     "evolve",
     "initial_state",
-    "mutate",
     "next_generation",
     "settings_markdown",
     "stop_reason",
     "stored_params",
     "values_in_settings",
+    "warm_up",
     "without_removed_levers",
 ]

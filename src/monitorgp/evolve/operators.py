@@ -160,7 +160,9 @@ def mutate(
     """
     n, length, _ = commands.shape
     hit = rng.random((n, length)) < rate
-    where = np.argwhere(hit)
+    # C order always: argwhere's layout varies with the count, and numba compiles one version
+    # of _mutate_at per layout it meets (warm_up can then compile the only one used).
+    where = np.ascontiguousarray(np.argwhere(hit))
     if len(where) == 0:
         return np.zeros(n, dtype=bool)
     p = np.zeros(len(MUTATION_KINDS))
@@ -242,3 +244,14 @@ def delete_command(commands, pointers, j):
     for k in range(pointers.shape[0]):
         if pointers[k] > j:
             pointers[k] -= 1
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the compiled operators, on tiny inputs of the types
+    the GA gives them: an experiment's workers call it first so that they do not all compile at
+    once (experiment.runner.warm_up)."""
+    rng = np.random.default_rng(0)
+    distribution = CommandDistribution(1 / OPCODE_COUNT, 0.5)
+    commands, pointers = initial_population(rng, 2, 5, DEFAULT_LANGUAGE, distribution)
+    crossover(rng, commands, 1.0)
+    mutate(rng, commands, pointers, 1.0, (1.0,) * len(MUTATION_KINDS), DEFAULT_LANGUAGE, distribution)

@@ -87,9 +87,8 @@ def warm_up(part: str) -> None:
     """
     import numpy as np
 
-    from ..evolve.operators import crossover, mutate
-    from ..evolve.params import CALIBRATED
-    from ..language import DEFAULT_LANGUAGE, behaviour_keys, random_batch
+    from ..evolve import warm_up as warm_up_operators
+    from ..language import behaviour_keys, random_batch
     from ..sim import Condition, evaluate, trace
 
     batch = random_batch(np.random.default_rng(0), 2, 5)
@@ -98,11 +97,7 @@ def warm_up(part: str) -> None:
         evaluate(batch, trials, threads=1)
         trace(batch.genome(0), trials)
     elif part == "variation":
-        rng = np.random.default_rng(0)
-        commands, pointers = batch.commands.copy(), batch.pointers.copy()
-        crossover(rng, commands, 1.0)
-        mutate(rng, commands, pointers, 1.0, CALIBRATED.mutation_weights, DEFAULT_LANGUAGE,
-               CALIBRATED.command_distribution)
+        warm_up_operators()
         behaviour_keys(batch)
     else:
         raise ValueError(f"unknown part {part!r}")
