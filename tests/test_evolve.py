@@ -732,7 +732,8 @@ def test_only_the_scorer_calls_the_evaluator():
     callers = set()
     for path in Path(monitorgp.evolve.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and (node.module or "").endswith("sim"):
-                if {"evaluate", "mean_fitness", "outcomes", "trace"} & {a.name for a in node.names}:
-                    callers.add(path.name)
+            evaluators = {"evaluate", "mean_fitness", "outcomes", "trace"}
+            if (isinstance(node, ast.ImportFrom) and (node.module or "").endswith("sim")
+                    and evaluators & {a.name for a in node.names}):
+                callers.add(path.name)
     assert callers == {"scoring.py"}
