@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim import DEFAULT_PARAMS, SimParams, Trials
+from ..sim import DEFAULT_PARAMS, SimParams, Trials, closeness
 from ..sim.policy import MONITOR, MOVE, SETCOURSEGOAL, STOP, Observation, run_policy
 from . import bayes_kernel
 
@@ -169,10 +169,13 @@ class BayesPolicy:
 
 
 def _best_known_moves(distance: float, model: Model) -> int:
-    best_n, best = 0, model.closeness * math.exp(-distance / model.scale)
+    """The MOVEs that maximise the fitness rule (sim.trial_fitness) once the distance is known
+    exactly, never reaching the goal (that would be contact). The base reward, common to every
+    choice, is left out of the comparison."""
+    best_n, best = 0, model.closeness * closeness(distance, model.scale)
     n = 1
     while distance - n * model.step > 1e-9:
-        value = model.closeness * math.exp(-(distance - n * model.step) / model.scale) - model.move_cost * n
+        value = model.closeness * closeness(distance - n * model.step, model.scale) - model.move_cost * n
         if value > best:
             best_n, best = n, value
         n += 1
