@@ -17,9 +17,9 @@ import argparse
 import json
 import time
 
-from monitorgp.analysis.calibration import judge, verdict_rows
 from monitorgp.config import parse_scalar
 from monitorgp.experiment import Store, make_executor, parse_experiment, run_experiment
+from monitorgp.studies.calibration import judge, verdict_rows
 
 GRID = """
 [experiment]

@@ -5,7 +5,7 @@ work outside the paper's cells too) with the given GA overrides into a resumable
 the cells' yardsticks beside the runs (cached in the store per condition and model), and prints
 one JSON object: per cell the best run's and the median run's share of the margin (best tuned
 baseline − doing nothing), the train − test gap of the winner, and how many cells meet the
-success criterion (monitorgp.analysis.margin).
+success criterion (monitorgp.studies.margin).
 
     python benchmarks/search.py --name calibrated --seeds 4
     python benchmarks/search.py --name islands --set islands=4 --noise 0.5,2 --distances 3-7,10-14
@@ -16,8 +16,8 @@ from __future__ import annotations
 import json
 
 from calibrate import grid_arguments, run_grid
-from monitorgp.analysis.margin import cell_margins, verdict
 from monitorgp.experiment import Store
+from monitorgp.studies.margin import cell_margins, verdict
 
 
 def main() -> None:

@@ -29,9 +29,9 @@ import numpy as np
 import optuna
 
 from calibrate import experiment_text
-from monitorgp.analysis.margin import cell_margins, verdict
 from monitorgp.config import parse_scalar
 from monitorgp.experiment import Store, make_executor, parse_experiment, run_experiment
+from monitorgp.studies.margin import cell_margins, verdict
 
 #: The levers and the values tried. Categorical values keep run definitions few and shared: a
 #: setting drawn again finds its runs already stored. ``shaping_patience`` 0 means "shaped to the end".

@@ -16,10 +16,10 @@ from scipy import stats
 
 from conftest import program
 from monitorgp import strategies
-from monitorgp.analysis.program import describe, liveness, move_dependence, simplify
-from monitorgp.analysis.stats import hypotheses, two_way_anova
-from monitorgp.analysis.strategy import read_strategy
 from monitorgp.language import format_program, parse_program, random_batch
+from monitorgp.reading.program import describe, liveness, move_dependence, simplify
+from monitorgp.reading.strategy import read_strategy
+from monitorgp.report.stats import hypotheses, two_way_anova
 from monitorgp.sim import DEFAULT_PARAMS, SMALL_OBSTACLE, TEST_STREAM, evaluate, make_trials, trace
 
 TRIALS = make_trials(3, 25, (1, 18), 1.0)
@@ -335,8 +335,8 @@ def test_report_files_and_markdown(report_dir):
     assert "<=" not in page  # program text such as IF EVA 3 <= c is escaped too
     import html as html_module
 
-    from monitorgp.analysis.program import describe as describe_program
     from monitorgp.experiment import Store
+    from monitorgp.reading.program import describe as describe_program
 
     with Store.open(report_dir / "r.db", readonly=True) as store:
         programs = [r.best_program for r in store.runs()]
@@ -345,9 +345,9 @@ def test_report_files_and_markdown(report_dir):
 
 
 def test_report_counts_strategy_families_over_all_runs(report_dir):
-    from monitorgp.analysis.report import analyse_study, family_counts
-    from monitorgp.analysis.summary import select_experiment
     from monitorgp.experiment import Store
+    from monitorgp.report.study import analyse_study, family_counts
+    from monitorgp.studies.summary import select_experiment
 
     markdown = (report_dir / "out" / "summary.md").read_text()
     assert "## Strategy families among all runs" in markdown
@@ -370,10 +370,10 @@ def test_report_counts_strategy_families_over_all_runs(report_dir):
 
 
 def test_report_marks_each_cell_by_the_one_agreement_rule(report_dir):
-    from monitorgp.analysis import paper
-    from monitorgp.analysis.report import agreement_text, analyse_study
-    from monitorgp.analysis.summary import select_experiment
     from monitorgp.experiment import Store
+    from monitorgp.report.study import agreement_text, analyse_study
+    from monitorgp.studies import paper
+    from monitorgp.studies.summary import select_experiment
 
     markdown = (report_dir / "out" / "summary.md").read_text()
     with Store.open(report_dir / "r.db", readonly=True) as store:
@@ -469,8 +469,8 @@ def test_report_refuses_stores_without_results(tmp_path):
 
 
 def test_a_partial_study_says_what_is_missing(tmp_path):
-    from monitorgp.analysis.report import analyse_study, write_report
     from monitorgp.experiment import SerialExecutor, Store, parse_experiment, run_experiment
+    from monitorgp.report.study import analyse_study, write_report
 
     e = parse_experiment(EXPERIMENT.replace("seeds = 3", "seeds = 1"), "x", "x")
 

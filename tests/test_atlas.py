@@ -15,8 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from monitorgp.analysis import paper
-from monitorgp.analysis.atlas import (
+from monitorgp.atlas import FULL, QUICK, run_atlas
+from monitorgp.atlas.design import design_from_experiments, is_atlas_experiment, narrow_ranges
+from monitorgp.experiment import Store, make_executor, run_experiment
+from monitorgp.sim import TEST_STREAM, SimParams
+from monitorgp.studies import paper
+from monitorgp.studies.atlas import (
     PhasePoint,
     find_rules,
     read_atlas,
@@ -24,12 +28,8 @@ from monitorgp.analysis.atlas import (
     summary_lines,
     write_atlas,
 )
-from monitorgp.analysis.margin import share_of_margin
-from monitorgp.analysis.summary import select_experiment
-from monitorgp.atlas import FULL, QUICK, run_atlas
-from monitorgp.atlas.design import design_from_experiments, is_atlas_experiment, narrow_ranges
-from monitorgp.experiment import Store, make_executor, run_experiment
-from monitorgp.sim import TEST_STREAM, SimParams
+from monitorgp.studies.margin import share_of_margin
+from monitorgp.studies.summary import select_experiment
 from monitorgp.yardsticks import CellYardsticks, cell_yardsticks
 from monitorgp.yardsticks import study as yardstick_study
 from tiny_atlas import SOURCE, source_experiment

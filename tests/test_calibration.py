@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from monitorgp import strategies
-from monitorgp.analysis.calibration import blind_share_within, judge, verdict_rows
 from monitorgp.experiment import SerialExecutor, Store, parse_experiment, run_experiment
 from monitorgp.language import parse_program
 from monitorgp.sim import TEST_STREAM, Condition, evaluate, make_trials, trace
+from monitorgp.studies.calibration import blind_share_within, judge, verdict_rows
 from monitorgp.yardsticks import concat
 from monitorgp.yardsticks.baselines import tune
 

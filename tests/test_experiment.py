@@ -443,7 +443,7 @@ def test_the_quick_preset_learns_in_every_cell(tmp_path):
     done = subprocess.run(command("reproduce", "--quick", "--db", str(db), "--workers", "2"),
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr
-    from monitorgp.analysis.summary import select_experiment, summarize
+    from monitorgp.studies.summary import select_experiment, summarize
 
     with Store.open(db, readonly=True) as store:
         experiment_id, design = select_experiment(store, "quick")

@@ -5,7 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from monitorgp.analysis.margin import (
+from monitorgp.experiment import Store
+from monitorgp.experiment.design import experiment_from_definition
+from monitorgp.language import GenomeBatch, parse_program
+from monitorgp.sim import JUDGING_STREAM, TEST_STREAM, evaluate, kernel
+from monitorgp.studies.margin import (
     best_share_error,
     cell_margins,
     judged_shares,
@@ -13,10 +17,6 @@ from monitorgp.analysis.margin import (
     share_standard_error,
     verdict,
 )
-from monitorgp.experiment import Store
-from monitorgp.experiment.design import experiment_from_definition
-from monitorgp.language import GenomeBatch, parse_program
-from monitorgp.sim import JUDGING_STREAM, TEST_STREAM, evaluate, kernel
 from monitorgp.yardsticks import CellYardsticks
 
 

@@ -18,8 +18,6 @@ import numpy as np
 import pytest
 
 from monitorgp import strategies
-from monitorgp.analysis import model_selection as ms
-from monitorgp.analysis import paper
 from monitorgp.config import to_dict
 from monitorgp.experiment import SerialExecutor, Store, experiment_from_definition, parse_experiment
 from monitorgp.language import parse_program
@@ -37,6 +35,8 @@ from monitorgp.sim import (
     place_pairs,
     trace,
 )
+from monitorgp.studies import model_selection as ms
+from monitorgp.studies import paper
 
 SPREAD = SimParams(obstacle_size=4.0, goal_spread=0.8)
 

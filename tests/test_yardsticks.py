@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from monitorgp import strategies
-from monitorgp.analysis.strategy import read_strategy
 from monitorgp.language import parse_program, random_batch
+from monitorgp.reading.strategy import read_strategy
 from monitorgp.sim import (
     DEFAULT_PARAMS,
     SMALL_OBSTACLE,
@@ -95,7 +95,7 @@ LARGE = SimParams(obstacle_size=5.0, goal_spread=0.9)
 )
 def test_the_new_families_are_read_as_their_class(candidate, sim, families):
     """What the strategy reader sees agrees with the class the agreement rule gives the family."""
-    from monitorgp.analysis import paper
+    from monitorgp.studies import paper
 
     reading = read_strategy(parse_program(candidate.text), make_trials(3, 40, (2, 10), 0.2, sim, stream=TEST_STREAM), sim)
     assert reading.families == families

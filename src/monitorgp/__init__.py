@@ -2,7 +2,8 @@
 
 A re-creation of Atkin & Cohen (1993). The package is layered; data flows one way:
 ``language`` (programs) → ``sim`` (the world and the compiled evaluator) → ``evolve`` →
-``experiment`` → ``analysis``; ``cli`` knows them all.
+``experiment`` → ``studies`` (questions over stored results; ``reading`` says what a program does)
+→ ``report``; ``cli`` knows them all.
 """
 
 __version__ = "0.1.0"

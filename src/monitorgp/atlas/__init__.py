@@ -2,7 +2,8 @@
 each cell's winner transfers to the other cells.
 
 ``design`` says what an atlas is made of; ``compute`` fills a results store with it, resumably,
-on any executor. Reading it (maps, rules, figures) is ``monitorgp.analysis.atlas``.
+on any executor. Reading it (maps, rules, summary lines) is ``monitorgp.studies.atlas``; its figures,
+tables and page section are ``monitorgp.report.atlas``.
 """
 
 from .compute import AtlasProgress, run_atlas, transfer_sources, transfer_task

@@ -41,8 +41,7 @@ def analyze(
     model: str = MODEL_OPTION,
 ) -> None:
     """Read a program's strategy: labels with constants and confidence, effective program, measures."""
-    from ..analysis.program import describe
-    from ..analysis.strategy import read_strategy
+    from ..reading import describe, read_strategy
 
     check_noise(noise)
     condition = Condition(noise, parse_distance(distance))

@@ -39,9 +39,9 @@ def atlas(
 ) -> None:
     """Map the best tuned strategy over noise × distance × monitoring cost, evolve on a subgrid, and
     score each paper cell's winner on every other cell; resumable (killed, it continues)."""
-    from ..analysis.atlas import read_atlas, summary_lines, write_atlas
     from ..atlas import FULL, QUICK, run_atlas
     from ..experiment import StoreError
+    from ..studies.atlas import read_atlas, summary_lines, write_atlas
 
     check_positive("--checkpoint-every", checkpoint_every)
     if out.exists() and not out.is_dir():

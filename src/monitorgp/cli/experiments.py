@@ -92,7 +92,7 @@ class GridDisplay:
 
 
 def print_summary(console: Console, experiment, cells) -> None:
-    from ..analysis.summary import summary_rows
+    from ..studies import summary_rows
 
     console.print(f"{experiment.name}: the best run of each cell (by training fitness), retested on "
                   f"the cell's {experiment.ga.test_pairs} test pairs; 'nothing' = doing nothing there",
@@ -155,7 +155,7 @@ def experiment(
     model: str | None = EXPERIMENT_MODEL_OPTION,
 ) -> None:
     """Run every (cell, seed) of an experiment; resumes, skipping finished runs."""
-    from ..analysis.summary import summarize
+    from ..studies import summarize
 
     store, experiment_id, design = run_experiment_command(spec, db, workers, scheduler, listen,
                                                           checkpoint_every, quiet, model)
@@ -175,7 +175,7 @@ def reproduce(
     model: str | None = EXPERIMENT_MODEL_OPTION,
 ) -> None:
     """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report."""
-    from ..analysis.summary import summarize
+    from ..studies import summarize
 
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} exists and is not a directory")
@@ -195,9 +195,9 @@ def status(
     name: str | None = typer.Option(None, "--experiment", help="Only this experiment."),
 ) -> None:
     """What is done, running and left, per experiment and cell."""
-    from ..analysis.summary import summarize
     from ..atlas import is_atlas_experiment
     from ..experiment import StoreError, experiment_from_definition
+    from ..studies import summarize
 
     console = Console(highlight=False)
     with open_store(db, create=False, readonly=True) as store:
@@ -245,7 +245,7 @@ def export(
     out: Path = typer.Option(..., "--out", help="Directory to write runs, logbooks, retests, cells."),
 ) -> None:
     """Export runs, logbooks, retests and per-cell summaries as CSV or Parquet tables."""
-    from ..analysis.export import export_tables
+    from ..report import export_tables
 
     if fmt not in ("csv", "parquet"):
         raise UserError(f"--format: expected csv or parquet, got {fmt!r}")

@@ -33,8 +33,8 @@ def model_select(
 ) -> None:
     """Tune every baseline family in every cell of the paper's grid under each candidate model and
     count the cells whose best family agrees with Table 1; resumable (the store keeps each cell)."""
-    from ..analysis import model_selection as ms
     from ..experiment import ExecutorError, StoreError, make_executor
+    from ..studies import model_selection as ms
 
     check_positive("--pairs", pairs, MAX_TRAINING_PAIRS)
     check_positive("--test-pairs", test_pairs, MAX_TEST_PAIRS)

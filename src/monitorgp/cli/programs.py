@@ -71,7 +71,7 @@ def simulate(
         total += t.measures["fitness"]
     fitness = total / len(traced)
     if plot is not None:
-        from ..analysis.trajectories import plot_trials
+        from ..report import plot_trials
 
         shown = trace(genome, make_trials(seed, min(9, pairs), lo_hi, noise, sim), sim)  # the panels drawn
         try:

@@ -14,9 +14,9 @@ from .common import UserError, check_positive
 
 def write_study_report(store, name: str | None, out: Path) -> Path:
     """Analyse an experiment in ``store`` and write its report to ``out``; returns the HTML path."""
-    from ..analysis.report import analyse_study, write_report
-    from ..analysis.summary import select_experiment
     from ..experiment import StoreError
+    from ..report import analyse_study, write_report
+    from ..studies import select_experiment
 
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} exists and is not a directory")
@@ -32,8 +32,8 @@ def write_study_report(store, name: str | None, out: Path) -> Path:
 
 
 def compute_yardsticks(store, name, workers, scheduler) -> list[str]:
-    from ..analysis.summary import select_experiment
     from ..experiment import ExecutorError, StoreError, make_executor
+    from ..studies import select_experiment
     from ..yardsticks import study
 
     if workers is not None:

@@ -31,12 +31,12 @@ from ..atlas import AtlasDesign, transfer_sources
 from ..atlas.compute import find_experiment
 from ..experiment import Store
 from ..language import parse_program
+from ..reading import read_strategy
 from ..sim import TEST_STREAM, trace
 from ..yardsticks import FAMILIES as BASELINE_FAMILIES
 from ..yardsticks import CellYardsticks
 from . import paper
 from .margin import share_of_margin
-from .strategy import read_strategy
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ import pandas as pd
 from ..evolve import LOG_FIELDS
 from ..experiment import Store, experiment_from_definition
 from ..experiment.store import RETEST_FIELDS
-from .summary import summarize, summary_rows
+from ..studies import summarize, summary_rows
 
 
 def tables(store: Store) -> dict[str, pd.DataFrame]:

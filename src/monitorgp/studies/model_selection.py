@@ -395,7 +395,7 @@ def markdown(selection: Selection) -> str:
         f"Every baseline family tuned on {selection.train_pairs} training pairs and scored on "
         f"{selection.test_pairs} test pairs per cell (seed {selection.seed}); a cell's winner is the family with "
         "the best training fitness; ✓ = its class (proportional / check / no monitoring / periodic) is that of "
-        "Table 1's entry (monitorgp.analysis.paper). After the family: its lead in test fitness over the best "
+        "Table 1's entry (monitorgp.studies.paper). After the family: its lead in test fitness over the best "
         "family (by training) of another class, ± the standard error of the paired difference. Candidates within "
         "one cell of the best count are judged again on independent pairs (replicates) and ranked by their mean.", "",
         f"**Chosen: {chosen.candidate.name}** — {selection.mean_agreement(chosen):g} of {chosen.judged} cells agree "

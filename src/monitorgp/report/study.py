@@ -18,14 +18,23 @@ import pandas as pd
 
 from ..experiment import Experiment, Store, StoreError
 from ..language import parse_program
+from ..reading import FAMILIES as STRATEGY_FAMILIES
+from ..reading import StrategyReading, read_strategy
 from ..sim import TEST_STREAM, trace
-from . import figures, paper
-from .atlas import atlas_html, read_atlas, stored_design, summary_lines, write_atlas_figures
-from .margin import JUDGING_PAIRS, cell_margins, share_of_margin
+from ..studies import (
+    JUDGING_PAIRS,
+    CellSummary,
+    cell_margins,
+    paper,
+    read_atlas,
+    share_of_margin,
+    stored_design,
+    summarize,
+    summary_lines,
+)
+from ..studies.atlas import atlas_html, write_atlas_figures
+from . import figures
 from .stats import Anova, Hypothesis, hypotheses, two_way_anova
-from .strategy import FAMILIES as STRATEGY_FAMILIES
-from .strategy import StrategyReading, read_strategy
-from .summary import CellSummary, summarize
 
 
 @dataclass
@@ -40,9 +49,9 @@ class StudyAnalysis:
     hypotheses: list[Hypothesis]
     traces: dict[int, list] = field(default_factory=dict)  # cell index → traces of its best on 3 pairs
     yardsticks: dict[int, Any] = field(default_factory=dict)  # cell index → CellYardsticks (if computed)
-    atlas: Any = None  # the store's strategy atlas (analysis.atlas.AtlasReading), if it holds one
+    atlas: Any = None  # the store's strategy atlas (studies.AtlasReading), if it holds one
     share_errors: dict[int, float | None] = field(default_factory=dict)  # cell → s.e. of the best run's share
-    # cell → (best run's, median run's) share of the margin judged on the judging pairs (analysis.margin)
+    # cell → (best run's, median run's) share of the margin judged on the judging pairs (studies.margin)
     judged: dict[int, tuple[float, float]] = field(default_factory=dict)
 
     @property
@@ -170,7 +179,7 @@ def agreement_text(study: StudyAnalysis) -> str:
         return "No cell of the paper's Table 1 has a finished run yet."
     return (f"{sum(judged)} of {len(judged)} cells agree with Table 1 in strategy class (✓): proportional "
             "(PR, DPR, PR², with a blind or sideways start), check, no monitoring or periodic; the marks "
-            "'monitors once' and 'passes beside' are not part of the rule (monitorgp.analysis.paper).")
+            "'monitors once' and 'passes beside' are not part of the rule (monitorgp.studies.paper).")
 
 
 def _table1(study: StudyAnalysis) -> tuple[list[str], list[list[tuple[str, str]]]]:

@@ -25,10 +25,10 @@ import numpy as np
 
 from ..experiment import Experiment, Store
 from ..language import parse_program
+from ..reading import read_strategy
 from ..sim import TEST_STREAM, Condition, Trials, trace
 from ..yardsticks import concat
 from ..yardsticks.baselines import tune
-from .strategy import read_strategy
 
 PR_FAMILIES = ("PR", "DPR", "PR²")
 

@@ -10,8 +10,8 @@ import numpy as np
 
 from .. import strategies
 from ..experiment import Experiment, Store, StoreError, experiment_from_definition
+from ..reading import trial_measures
 from ..sim import TEST_STREAM, Condition, evaluate
-from .measures import trial_measures
 
 
 @dataclass(frozen=True)

@@ -1,1 +1,0 @@
-"""Analysis: measures of behaviour, per-cell summaries, figures."""
