@@ -18,6 +18,7 @@ import pytest
 from monitorgp.atlas import FULL, QUICK, run_atlas
 from monitorgp.atlas.design import design_from_experiments, is_atlas_experiment, narrow_ranges
 from monitorgp.experiment import Store, make_executor, run_experiment
+from monitorgp.report.atlas import write_atlas
 from monitorgp.sim import TEST_STREAM, SimParams
 from monitorgp.studies import paper
 from monitorgp.studies.atlas import (
@@ -26,7 +27,6 @@ from monitorgp.studies.atlas import (
     read_atlas,
     stored_design,
     summary_lines,
-    write_atlas,
 )
 from monitorgp.studies.margin import share_of_margin
 from monitorgp.studies.summary import select_experiment

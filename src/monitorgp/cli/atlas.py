@@ -41,7 +41,8 @@ def atlas(
     score each paper cell's winner on every other cell; resumable (killed, it continues)."""
     from ..atlas import FULL, QUICK, run_atlas
     from ..experiment import StoreError
-    from ..studies.atlas import read_atlas, summary_lines, write_atlas
+    from ..report import write_atlas
+    from ..studies import read_atlas, summary_lines
 
     check_positive("--checkpoint-every", checkpoint_every)
     if out.exists() and not out.is_dir():

@@ -32,8 +32,8 @@ from ..studies import (
     summarize,
     summary_lines,
 )
-from ..studies.atlas import atlas_html, write_atlas_figures
 from . import figures
+from .atlas import atlas_html, write_atlas_figures
 from .stats import Anova, Hypothesis, hypotheses, two_way_anova
 
 
