@@ -7,3 +7,5 @@ A re-creation of Atkin & Cohen (1993). The package is layered; data flows one wa
 """
 
 __version__ = "0.1.0"
+
+__all__ = ["__version__"]

@@ -13,6 +13,8 @@ import typing
 from collections.abc import Mapping
 from typing import Any
 
+__all__ = ["ConfigError", "added_later", "build", "field_types", "parse_scalar", "to_dict"]
+
 
 class ConfigError(ValueError):
     """A parameter that is unknown or has the wrong form; the message is one line."""

@@ -6,7 +6,7 @@ on any executor. Reading it (maps, rules, summary lines) is ``monitorgp.studies.
 tables and page section are ``monitorgp.report.atlas``.
 """
 
-from .compute import AtlasProgress, run_atlas, transfer_sources, transfer_task
+from .compute import AtlasProgress, find_experiment, run_atlas, transfer_sources, transfer_task
 from .design import (
            ATLAS_NAMES,
            DESIGNS,
@@ -19,4 +19,4 @@ from .design import (
 )
 
 __all__ = ["ATLAS_NAMES", "DESIGNS", "FULL", "QUICK", "AtlasDesign", "AtlasProgress", "design_from_experiments",
-           "is_atlas_experiment", "narrow_ranges", "run_atlas", "transfer_sources", "transfer_task"]
+           "find_experiment", "is_atlas_experiment", "narrow_ranges", "run_atlas", "transfer_sources", "transfer_task"]

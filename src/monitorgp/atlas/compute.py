@@ -17,10 +17,15 @@ from typing import Any
 
 import numpy as np
 
-from ..experiment import Experiment, SideTask, Store
-from ..experiment.design import experiment_from_definition
-from ..experiment.runner import Progress, run_experiment
-from ..experiment.store import definition_key
+from ..experiment import (
+    Experiment,
+    Progress,
+    SideTask,
+    Store,
+    definition_key,
+    experiment_from_definition,
+    run_experiment,
+)
 from ..language import GenomeBatch, parse_program
 from ..sim import TEST_STREAM, evaluate
 from ..yardsticks import CellYardsticks

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..evolve import CALIBRATED, PAPER_LITERAL, GAParams
-from ..experiment.design import Experiment, experiment_from_definition, load_preset
+from ..experiment import Experiment, experiment_from_definition, load_preset
 from ..sim import DEFAULT_PARAMS, SimParams
 
 #: Every atlas experiment's name starts with one of these, then "/".

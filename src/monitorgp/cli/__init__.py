@@ -15,6 +15,8 @@ from .. import __version__
 from . import analysis, atlas, evolution, experiments, models, programs, yardsticks  # noqa: F401  (register the commands)
 from .common import UserError, app
 
+__all__ = ["app", "main", "run"]
+
 
 def _version_callback(value: bool) -> None:
     if value:

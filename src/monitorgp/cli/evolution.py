@@ -64,7 +64,7 @@ def evolve(
         ga = build(GAParams, explicit, "options", ga)
     except ConfigError as exc:
         raise UserError(str(exc)) from None
-    from ..experiment.runs import check_sizes
+    from ..experiment import check_sizes
 
     try:
         check_sizes(ga, sim)

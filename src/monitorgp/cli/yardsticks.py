@@ -40,8 +40,11 @@ def baselines(
     """Tune every baseline family on training pairs; print the best of each with its program."""
     from .. import strategies
     from ..sim import evaluate
-    from ..yardsticks import trial_bounds, tune_all
-    from ..yardsticks.clairvoyant import clairvoyant_bound  # noqa: F401  (documented alongside)
+    from ..yardsticks import (
+        clairvoyant_bound,  # noqa: F401  (documented alongside)
+        trial_bounds,
+        tune_all,
+    )
 
     sim = model_params(model)
     check_noise(noise)

@@ -12,10 +12,11 @@ from .design import (
 )
 from .executors import DaskExecutor, ExecutorError, ProcessExecutor, SerialExecutor, make_executor
 from .runner import Progress, SideTask, run_chunk, run_experiment
-from .runs import RunSpec, advance, retest, run_stored
-from .store import RunRecord, Store, StoreError
+from .runs import RunSpec, advance, check_sizes, retest, run_stored
+from .store import RETEST_FIELDS, RunRecord, Store, StoreError, definition_key
 
 __all__ = [
+    "RETEST_FIELDS",
     "Cell",
     "DaskExecutor",
     "Experiment",
@@ -28,6 +29,8 @@ __all__ = [
     "Store",
     "StoreError",
     "advance",
+    "check_sizes",
+    "definition_key",
     "experiment_from_definition",
     "load_experiment",
     "load_preset",

@@ -7,8 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..evolve import LOG_FIELDS
-from ..experiment import Store, experiment_from_definition
-from ..experiment.store import RETEST_FIELDS
+from ..experiment import RETEST_FIELDS, Store, experiment_from_definition
 from ..studies import summarize, summary_rows
 
 

@@ -1,5 +1,12 @@
-"""The simulator: world and noise, the compiled evaluator, and traces of single programs."""
+"""The simulator: world and noise, the compiled evaluator, and traces of single programs.
 
+``kernel`` is a public module: its ``M_*`` constants index the measure axis of
+``Evaluation.measures`` (their names are ``MEASURE_NAMES``) and ``END_*`` are the end reasons.
+The policy hook (``run_policy`` with a ``Policy`` that sees an ``Observation`` and returns one of
+``ACTIONS``) drives the same kernel with Python code instead of a program.
+"""
+
+from . import kernel
 from .evaluator import (
     END_REASONS,
     MEASURE_NAMES,
@@ -20,6 +27,18 @@ from .params import (
     SimParams,
     model,
 )
+from .policy import (
+    ACTIONS,
+    MONITOR,
+    MOVE,
+    SETCOURSEGOAL,
+    STOP,
+    TURNLEFT,
+    TURNRIGHT,
+    Observation,
+    Policy,
+    run_policy,
+)
 from .world import (
     JUDGING_STREAM,
     TEST_STREAM,
@@ -27,6 +46,7 @@ from .world import (
     Condition,
     Pairs,
     Trials,
+    check_table_size,
     fixed_trials,
     generate_pairs,
     make_trials,
@@ -35,6 +55,13 @@ from .world import (
 )
 
 __all__ = [
+    "ACTIONS",
+    "MONITOR",
+    "MOVE",
+    "SETCOURSEGOAL",
+    "STOP",
+    "TURNLEFT",
+    "TURNRIGHT",
     "DEFAULT_PARAMS",
     "SELECTED",
     "MODELS",
@@ -47,19 +74,24 @@ __all__ = [
     "TRAIN_STREAM",
     "Condition",
     "Evaluation",
+    "Observation",
+    "Policy",
     "Pairs",
     "SimParams",
     "TrialTrace",
     "Trials",
+    "check_table_size",
     "evaluate",
     "fixed_trials",
     "generate_pairs",
+    "kernel",
     "make_trials",
     "mean_fitness",
     "outcomes",
     "model",
     "noise_table",
     "place_pairs",
+    "run_policy",
     "thread_count",
     "trace",
 ]

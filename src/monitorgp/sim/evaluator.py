@@ -14,8 +14,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from ..language import DEFAULT_LANGUAGE, Genome, GenomeBatch, Op, decode, format_command
-from ..language.opcodes import OP_KEYWORD
+from ..language import DEFAULT_LANGUAGE, OP_KEYWORD, Genome, GenomeBatch, Op, decode, format_command
 from . import kernel
 from .params import DEFAULT_PARAMS, SimParams
 from .world import Trials

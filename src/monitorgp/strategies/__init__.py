@@ -10,6 +10,8 @@ from importlib import resources
 
 from ..language import Genome, parse_program
 
+__all__ = ["description", "load", "names", "text"]
+
 
 def names() -> list[str]:
     return sorted(

@@ -26,8 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..atlas import AtlasDesign, transfer_sources
-from ..atlas.compute import find_experiment
+from ..atlas import AtlasDesign, find_experiment, transfer_sources
 from ..experiment import Store
 from ..language import parse_program
 from ..reading import read_strategy

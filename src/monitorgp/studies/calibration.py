@@ -27,8 +27,7 @@ from ..experiment import Experiment, Store
 from ..language import parse_program
 from ..reading import read_strategy
 from ..sim import TEST_STREAM, Condition, Trials, trace
-from ..yardsticks import concat
-from ..yardsticks.baselines import tune
+from ..yardsticks import concat, tune
 
 PR_FAMILIES = ("PR", "DPR", "PR²")
 

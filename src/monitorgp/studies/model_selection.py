@@ -20,8 +20,14 @@ import numpy as np
 
 from ..config import ConfigError, build, parse_scalar
 from ..sim import SMALL_OBSTACLE, Condition, SimParams
-from ..yardsticks.baselines import BESIDE_FAMILIES, ONE_DIMENSIONAL_FAMILIES
-from ..yardsticks.optimum import bayes_definition, bayes_task, optimum_definition, optimum_task
+from ..yardsticks import (
+    BESIDE_FAMILIES,
+    ONE_DIMENSIONAL_FAMILIES,
+    bayes_definition,
+    bayes_task,
+    optimum_definition,
+    optimum_task,
+)
 from . import paper
 
 #: The paper's grid (SPEC §7).

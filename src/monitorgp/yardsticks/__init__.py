@@ -3,6 +3,9 @@
 For a condition (w, distance range): doing nothing; the best tuned baseline of each family
 (:mod:`.baselines`); the Bayes policy of the one-dimensional reduction with bounds on its distance
 from optimal (:mod:`.bayes`); and the clairvoyant bound no program can beat (:mod:`.clairvoyant`).
+The optimum of a cell for a candidate model is :mod:`.optimum`'s tasks. :mod:`.study` (the
+yardsticks of an experiment's cells, computed as side tasks and stored) is a public module,
+imported on use: ``from monitorgp.yardsticks import study``.
 """
 
 from __future__ import annotations
@@ -15,9 +18,17 @@ import numpy as np
 
 from .. import strategies
 from ..sim import DEFAULT_PARAMS, Condition, Pairs, SimParams, Trials, evaluate
-from .baselines import FAMILIES, ONE_DIMENSIONAL_FAMILIES, TunedBaseline, tune_all
+from .baselines import (
+    BESIDE_FAMILIES,
+    FAMILIES,
+    ONE_DIMENSIONAL_FAMILIES,
+    TunedBaseline,
+    tune,
+    tune_all,
+)
 from .bayes import BayesPolicy, Bounds, bounds, run_bayes
 from .clairvoyant import clairvoyant_bound, trial_bounds
+from .optimum import bayes_definition, bayes_task, optimum_definition, optimum_task
 
 #: Stream of the simulated trials on which the Bayes policy's expected value is estimated.
 SIMULATION_STREAM = 2
@@ -99,5 +110,6 @@ def cell_yardsticks(
     )
 
 
-__all__ = ["FAMILIES", "ONE_DIMENSIONAL_FAMILIES", "SIMULATION_STREAM", "BayesPolicy", "Bounds", "CellYardsticks", "TunedBaseline",
-           "cell_yardsticks", "clairvoyant_bound", "concat", "run_bayes", "trial_bounds", "tune_all"]
+__all__ = ["BESIDE_FAMILIES", "FAMILIES", "ONE_DIMENSIONAL_FAMILIES", "SIMULATION_STREAM", "BayesPolicy", "Bounds",
+           "CellYardsticks", "TunedBaseline", "bayes_definition", "bayes_task", "cell_yardsticks", "clairvoyant_bound",
+           "concat", "optimum_definition", "optimum_task", "run_bayes", "study", "trial_bounds", "tune", "tune_all"]

@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..config import to_dict
-from ..experiment import Experiment, SideTask, Store
-from ..experiment.design import Cell
+from ..experiment import Cell, Experiment, SideTask, Store
 from ..sim import TEST_STREAM, Condition
 from . import SIMULATION_STREAM, CellYardsticks, cell_yardsticks
 from .optimum import BASELINES_VERSION, definition_params
