@@ -13,9 +13,10 @@ from .design import (
 from .executors import DaskExecutor, ExecutorError, ProcessExecutor, SerialExecutor, make_executor
 from .runner import Progress, SideTask, run_chunk, run_experiment
 from .runs import RunSpec, advance, retest, run_stored
-from .store import RunRecord, Store, StoreError
+from .store import RETEST_FIELDS, RunRecord, Store, StoreError, definition_key
 
 __all__ = [
+    "RETEST_FIELDS",
     "Cell",
     "DaskExecutor",
     "Experiment",
@@ -28,6 +29,7 @@ __all__ = [
     "Store",
     "StoreError",
     "advance",
+    "definition_key",
     "experiment_from_definition",
     "load_experiment",
     "load_preset",

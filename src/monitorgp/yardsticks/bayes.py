@@ -35,8 +35,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sim import DEFAULT_PARAMS, SimParams, Trials, closeness
-from ..sim.policy import MONITOR, MOVE, SETCOURSEGOAL, STOP, Observation, run_policy
+from ..sim import (
+    DEFAULT_PARAMS,
+    MONITOR,
+    MOVE,
+    SETCOURSEGOAL,
+    STOP,
+    Observation,
+    SimParams,
+    Trials,
+    closeness,
+    run_policy,
+)
 from . import bayes_kernel
 
 
