@@ -160,3 +160,27 @@ def test_each_bad_value_is_refused_in_one_line_naming_its_field(bad):
     with pytest.raises(ValueError) as refused:
         GAParams(**bad)
     assert str(refused.value).startswith(f"{name} must be") and "\n" not in str(refused.value)
+
+
+def test_a_store_whose_experiment_used_a_removed_lever_is_refused_in_one_line_and_left_alone(tmp_path, capsys):
+    import hashlib
+    import sqlite3
+
+    from monitorgp.cli import run
+
+    db = tmp_path / "old.db"
+    path = _experiment_file(tmp_path, "population = 20\nmax_generations = 2\ntraining_pairs = 5")
+    assert run(["experiment", str(path), "--db", str(db), "--workers", "1"]) == 0
+    with sqlite3.connect(db) as conn:  # as a version with islands would have stored it
+        definition = json.loads(conn.execute("SELECT definition FROM experiments").fetchone()[0])
+        definition["ga"]["islands"] = 4
+        conn.execute("UPDATE experiments SET definition = ?", (json.dumps(definition),))
+    before = hashlib.sha256(db.read_bytes()).hexdigest()
+    capsys.readouterr()
+    for command in (["status"], ["report", "--out", str(tmp_path / "report")],
+                    ["export", "--format", "csv", "--out", str(tmp_path / "tables")]):
+        assert run([*command, "--db", str(db)]) == 2, command
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "islands = 4" in err and "removed" in err, (command, err)
+    assert hashlib.sha256(db.read_bytes()).hexdigest() == before
+    assert not (tmp_path / "tables").exists()

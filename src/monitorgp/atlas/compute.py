@@ -25,6 +25,7 @@ from ..experiment import (
     definition_key,
     experiment_from_definition,
     run_experiment,
+    stored_experiment,
 )
 from ..language import GenomeBatch, parse_program
 from ..sim import TEST_STREAM, evaluate
@@ -57,7 +58,7 @@ def register(store: Store, experiment: Experiment) -> int:
 def find_experiment(store: Store, name: str) -> tuple[int, Experiment] | None:
     for entry in store.experiments():
         if entry["name"] == name:
-            return entry["id"], experiment_from_definition(entry["definition"], entry["description"])
+            return entry["id"], stored_experiment(store, entry)
     return None
 
 

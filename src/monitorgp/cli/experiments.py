@@ -13,7 +13,6 @@ from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
-from ..config import ConfigError
 from .common import UserError, app, check_positive
 from .store import (
     CHECKPOINT_OPTION,
@@ -196,7 +195,7 @@ def status(
 ) -> None:
     """What is done, running and left, per experiment and cell."""
     from ..atlas import is_atlas_experiment
-    from ..experiment import StoreError, experiment_from_definition
+    from ..experiment import StoreError, stored_experiment
     from ..studies import summarize
 
     console = Console(highlight=False)
@@ -213,9 +212,9 @@ def status(
             return
         for entry in found:
             try:
-                design = experiment_from_definition(entry["definition"], entry["description"])
-            except ConfigError as exc:
-                raise UserError(f"{db}: experiment {entry['name']!r}: {exc}") from None
+                design = stored_experiment(store, entry)
+            except StoreError as exc:
+                raise UserError(str(exc)) from None
             if is_atlas_experiment(design.name) and design.seeds_per_cell == 0:
                 points = len(design.cells())
                 console.print(f"atlas grid {design.name}: {len(store.yardsticks(entry['id']))} of {points} points "
@@ -245,6 +244,7 @@ def export(
     out: Path = typer.Option(..., "--out", help="Directory to write runs, logbooks, retests, cells."),
 ) -> None:
     """Export runs, logbooks, retests and per-cell summaries as CSV or Parquet tables."""
+    from ..experiment import StoreError
     from ..report import export_tables
 
     if fmt not in ("csv", "parquet"):
@@ -256,6 +256,8 @@ def export(
             written = export_tables(store, out, fmt)
         except OSError as exc:
             raise UserError(f"--out: cannot write to {out} ({exc.strerror or exc})") from None
+        except StoreError as exc:
+            raise UserError(str(exc)) from None
     console = Console(highlight=False)
     for path, rows in written:
         console.print(f"{path}: {rows} rows", markup=False)

@@ -9,6 +9,7 @@ from .design import (
     parse_experiment,
     preset_names,
     resolve,
+    stored_experiment,
 )
 from .executors import DaskExecutor, ExecutorError, ProcessExecutor, SerialExecutor, make_executor
 from .runner import Progress, SideTask, run_chunk, run_experiment
@@ -31,6 +32,7 @@ __all__ = [
     "advance",
     "definition_key",
     "experiment_from_definition",
+    "stored_experiment",
     "load_experiment",
     "load_preset",
     "make_executor",

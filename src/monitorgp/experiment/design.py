@@ -37,6 +37,7 @@ from ..config import ConfigError, build, to_dict
 from ..evolve import CALIBRATED, GA_SETTINGS, GAParams, build_params, stored_params
 from ..sim import DEFAULT_PARAMS, MODELS, STORED_BASE, Condition, SimParams
 from .runs import RunSpec
+from .store import Store, StoreError
 
 _TEST_DOMAIN = 7
 #: The most runs one experiment may define: every run is registered in the store up front.
@@ -124,6 +125,15 @@ def experiment_from_definition(definition: dict[str, Any], description: str = ""
         sim=build(SimParams, definition["sim"], "stored [sim]", STORED_BASE),
         description=description,
     )
+
+
+def stored_experiment(store: Store, entry: dict[str, Any]) -> Experiment:
+    """The experiment of one of ``store.experiments()``: StoreError naming the store and the
+    experiment if this version cannot read its definition (a lever since removed, say)."""
+    try:
+        return experiment_from_definition(entry["definition"], entry["description"])
+    except ConfigError as exc:
+        raise StoreError(f"{store.path}: experiment {entry['name']!r}: {exc}") from None
 
 
 # ----------------------------------------------------------------------------- loading

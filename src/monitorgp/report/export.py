@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from ..evolve import LOG_FIELDS
-from ..experiment import RETEST_FIELDS, Store, experiment_from_definition
+from ..experiment import RETEST_FIELDS, Store, stored_experiment
 from ..studies import summarize, summary_rows
 
 
@@ -16,7 +16,7 @@ def tables(store: Store) -> dict[str, pd.DataFrame]:
     membership: dict[int, list[dict]] = {}
     cells = []
     for entry in store.experiments():
-        design = experiment_from_definition(entry["definition"], entry["description"])
+        design = stored_experiment(store, entry)
         for cell, replicate, record in store.experiment_runs(entry["id"]):
             membership.setdefault(record.id, []).append(
                 {"experiment": design.name, "cell": cell, "replicate": replicate})

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .. import strategies
-from ..experiment import Experiment, Store, StoreError, experiment_from_definition
+from ..experiment import Experiment, Store, StoreError, stored_experiment
 from ..reading import trial_measures
 from ..sim import TEST_STREAM, Condition, evaluate
 
@@ -54,7 +54,7 @@ def select_experiment(store: Store, name: str | None = None) -> tuple[int, Exper
             names = ", ".join(e["name"] for e in found)
             raise StoreError(f"{store.path}: no experiment named {name!r} (stored: {names})")
         chosen = matches[0]
-    return chosen["id"], experiment_from_definition(chosen["definition"], chosen["description"])
+    return chosen["id"], stored_experiment(store, chosen)
 
 
 def summarize(store: Store, experiment_id: int, experiment: Experiment) -> list[CellSummary]:
