@@ -2,7 +2,9 @@
 
 Everything here is plain numba-compatible Python over numpy arrays, so the same code runs
 compiled (the default) and interpreted under ``NUMBA_DISABLE_JIT=1`` (tests, coverage,
-debugging). Callers use :mod:`monitorgp.sim.evaluate`, which prepares the arrays.
+debugging). Callers use :mod:`monitorgp.sim.evaluate`, which prepares the arrays. The geometry
+is in :mod:`monitorgp.sim.geometry`, the array layouts and opcodes in :mod:`monitorgp.sim.layout`;
+this module re-exports their names.
 
 Execution model (docs/model.md has the full story):
 
@@ -12,6 +14,10 @@ Execution model (docs/model.md has the full story):
   repeating its body costs nothing;
 * after each command, a pending interrupt of an enabled EVA runs its handler (lowest EVA
   first); handlers do not interrupt each other, changes during a handler are served after it.
+
+numba's cache (``cache=True``) checks only the file of the function it compiled: after editing
+geometry.py, layout.py or world.py, delete this folder's ``__pycache__`` (or touch this file), or
+the functions here go on running the old code.
 """
 
 from __future__ import annotations
@@ -21,151 +27,70 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .world import HEADING_DX, HEADING_DY
-
-#: Tolerance of every geometric and threshold comparison: positions accumulate rounding error
-#: (40 MOVEs of 0.1 from 10.0 must read as 6.0, not 5.999…), which stays far below this.
-EPS = 1e-9
-
-# Indices into the kernel parameter vector (SimParams.kernel_vector).
-K_STEP = 0
-K_HALF = 1
-K_RANGE = 2
-K_GOAL_RADIUS = 3
-K_NOISE = 4
-K_COST_MOVE = 5
-K_COST_TURN = 6
-K_COST_SETCOURSE = 7
-K_COST_MONITOR = 8
-K_BASE = 9
-K_CLOSENESS = 10
-K_SCALE = 11
-K_HIT_PENALTY = 12
-K_BUDGET = 13
-K_LOOP_CAP = 14
-
-# Columns of the per-trial measures.
-MEASURE_NAMES = (
-    "fitness",
-    "final_distance",
-    "hits",
-    "monitors",  # MONITOR commands executed (any EVA)
-    "readings",  # MONITOR EVA 3 executed: range readings taken
-    "monitor_cost",  # energy spent on MONITOR
-    "energy",  # all energy spent
-    "steps",  # executed commands
-    "moves",  # executed MOVEs
-    "distance_travelled",
-    "pr_distance",  # distance moved inside a LOOP EVA 3 whose count came from a reading
-    "pr_units",  # sum of floor(reading) over readings followed by such moves
-    "end_reason",  # END_OF_PROGRAM, END_STOP or END_BUDGET
-)
-(
-    M_FITNESS,
-    M_FINAL_DISTANCE,
-    M_HITS,
-    M_MONITORS,
-    M_READINGS,
-    M_MONITOR_COST,
-    M_ENERGY,
-    M_STEPS,
-    M_MOVES,
+from .geometry import EPS, move_point, near_goal, range_reading, ray_entry, touching  # noqa: F401
+from .layout import (  # noqa: F401
+    DISABLE,
+    ENABLE,
+    END_BUDGET,
+    END_OF_PROGRAM,
+    END_STOP,
+    IF_STOP,
+    K_BASE,
+    K_BUDGET,
+    K_CLOSENESS,
+    K_COST_MONITOR,
+    K_COST_MOVE,
+    K_COST_SETCOURSE,
+    K_COST_TURN,
+    K_GOAL_RADIUS,
+    K_HALF,
+    K_HIT_PENALTY,
+    K_LOOP_CAP,
+    K_NOISE,
+    K_RANGE,
+    K_SCALE,
+    K_STEP,
+    LOOP_EVA,
+    LOOP_TIMES,
     M_DISTANCE,
+    M_END_REASON,
+    M_ENERGY,
+    M_FINAL_DISTANCE,
+    M_FITNESS,
+    M_HITS,
+    M_MONITOR_COST,
+    M_MONITORS,
+    M_MOVES,
     M_PR_DISTANCE,
     M_PR_UNITS,
-    M_END_REASON,
-) = range(len(MEASURE_NAMES))
-END_OF_PROGRAM, END_STOP, END_BUDGET = 0, 1, 2
-
-# Columns of a trace event (one per executed command).
-TRACE_NAMES = ("step", "segment", "pc", "op", "value", "x", "y", "heading", "energy", "hits")
-T_STEP, T_SEGMENT, T_PC, T_OP, T_VALUE, T_X, T_Y, T_HEADING, T_ENERGY, T_HITS = range(len(TRACE_NAMES))
-SEGMENT_MAIN = -1  # T_SEGMENT holds the EVA number of the running handler, or this
+    M_READINGS,
+    M_STEPS,
+    MEASURE_NAMES,
+    MONITOR,
+    MOVE,
+    NOP,
+    SEGMENT_MAIN,
+    SETCOURSEGOAL,
+    T_ENERGY,
+    T_HEADING,
+    T_HITS,
+    T_OP,
+    T_PC,
+    T_SEGMENT,
+    T_STEP,
+    T_VALUE,
+    T_X,
+    T_Y,
+    TRACE_NAMES,
+    TURNLEFT,
+    TURNRIGHT,
+)
+from .world import HEADING_DX, HEADING_DY
 
 # The state at the start of a loop's pass (run_trial's pass_int / pass_float).
 (P_STEPS, P_HEADING, P_ENABLED, P_PENDING, P_READINGS, P_HITS, P_LOUD_MOVES, P_MOVES, P_PR_MOVES, P_MONITORS,
  P_INT_COUNT) = range(11)
 P_X, P_Y, P_TRAVELLED, P_PR_TRAVELLED, P_PR_UNITS, P_ENERGY, P_MONITOR_ENERGY, P_FLOAT_COUNT = range(8)
-
-# Opcodes (mirrors monitorgp.language.Op; plain ints so numba folds them into the code).
-NOP, MOVE, TURNLEFT, TURNRIGHT, SETCOURSEGOAL, MONITOR = 0, 1, 2, 3, 4, 5
-LOOP_TIMES, LOOP_EVA, IF_STOP, ENABLE, DISABLE = 6, 7, 8, 9, 10
-
-
-@njit(cache=True)
-def ray_entry(x, y, dx, dy, half):
-    """Distance along (dx, dy) from (x, y) at which the ray enters the obstacle, or inf.
-
-    A ray that only slides along a face or grazes a corner (never reaches the interior) does not
-    enter; one that starts touching a face and points into it enters at distance 0.
-    """
-    inner = half - EPS
-    t0 = -np.inf
-    t1 = np.inf
-    if dx == 0.0:
-        if x <= -inner or x >= inner:
-            return np.inf
-    else:
-        a = (-inner - x) / dx
-        b = (inner - x) / dx
-        t0 = max(t0, min(a, b))
-        t1 = min(t1, max(a, b))
-    if dy == 0.0:
-        if y <= -inner or y >= inner:
-            return np.inf
-    else:
-        a = (-inner - y) / dy
-        b = (inner - y) / dy
-        t0 = max(t0, min(a, b))
-        t1 = min(t1, max(a, b))
-    if t1 <= max(t0, 0.0):
-        return np.inf
-    entry = 0.0
-    if dx != 0.0:
-        entry = max(entry, min((-half - x) / dx, (half - x) / dx))
-    if dy != 0.0:
-        entry = max(entry, min((-half - y) / dy, (half - y) / dy))
-    return entry
-
-
-@njit(cache=True)
-def move_point(x, y, heading, step_length, half):
-    """One MOVE from (x, y): the new position and the distance actually moved.
-
-    A move that would enter the obstacle stops where it touches it; pressing on while touching
-    moves nothing.
-    """
-    dx = HEADING_DX[heading]
-    dy = HEADING_DY[heading]
-    moved = step_length
-    if max(abs(x), abs(y)) <= half + step_length + EPS:  # only then can the step touch it
-        entry = ray_entry(x, y, dx, dy, half)
-        if entry < step_length:
-            moved = entry
-    return x + dx * moved, y + dy * moved, moved
-
-
-@njit(cache=True)
-def touching(x, y, half):
-    """Whether the robot touches the obstacle (it is never inside, so: on its boundary)."""
-    return max(abs(x), abs(y)) <= half + EPS
-
-
-@njit(cache=True)
-def near_goal(x, y, goal_x, goal_y, radius):
-    return math.sqrt((x - goal_x) ** 2 + (y - goal_y) ** 2) <= radius + EPS
-
-
-@njit(cache=True)
-def range_reading(x, y, heading, half, sensor_range, noise, normal):
-    """The range sensor: true distance t along the heading plus Normal(0, noise·t), clamped at 0;
-    exactly the sensor range when the obstacle is not within it. ``normal`` is a standard normal.
-    """
-    true_distance = ray_entry(x, y, HEADING_DX[heading], HEADING_DY[heading], half)
-    if true_distance > sensor_range:
-        return sensor_range
-    reading = true_distance + math.sqrt(noise * true_distance) * normal
-    return reading if reading > 0.0 else 0.0
 
 
 @njit(cache=True)
