@@ -4,7 +4,8 @@ of a loop whose whole body is one MOVE (:func:`straight_run`, :func:`quiet_stret
 The state a MOVE changes travels as plain scalars, in one order everywhere ("the move state"):
 ``x, y, contact, reached, hits, pending, energy, moves, travelled, loud_moves, pr_moves,
 pr_travelled, pr_units, unit_pending``. numba keeps them in registers, which arrays or records
-would not; and an array passed to an inlined function costs a reference count each call.
+would not. The functions run per MOVE are inlined (``inline="always"``) and take no array: numba
+counts a reference to an array argument of an inlined function on each call.
 """
 
 from __future__ import annotations
