@@ -10,7 +10,7 @@
   step budget in loops that idle, press on the obstacle or walk in the open.
 
 "Executed commands" are the model's count (the ``steps`` measure): passes of a loop that the
-kernel skips because they repeat the previous one exactly (sim.passes.repeated_passes) count as
+kernel skips because they repeat the previous one exactly (kernel.repeated_passes) count as
 executed, as they would in a command-by-command interpreter such as the C one.
 
 The compiled figures are compared with the same code run with JIT disabled (measured in a child

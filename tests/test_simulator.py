@@ -608,3 +608,42 @@ def test_energy_sums_are_exact_only_for_dyadic_costs():
     assert kernel.energy_sums_exact(SimParams(move_cost=0.25, monitor_cost=1e6).kernel_vector(0.2))
     assert not kernel.energy_sums_exact(SimParams(move_cost=0.1).kernel_vector(0.2))
     assert not kernel.energy_sums_exact(SimParams(monitor_cost=1e12).kernel_vector(0.2))
+
+
+def test_no_compiled_function_calls_a_compiled_function_of_another_module():
+    """numba's cache notices a change only in the file of the function it compiled: a compiled
+    caller of a compiled function in another file would go on running the callee's old code
+    after an edit. So every compiled call stays within its module (sim/kernel.py is one file)."""
+    import importlib
+    import pkgutil
+
+    import monitorgp
+
+    try:
+        from numba.core.registry import CPUDispatcher
+    except ImportError:  # pragma: no cover
+        pytest.skip("numba without CPUDispatcher")
+
+    def names(code):
+        found = set(code.co_names)
+        for const in code.co_consts:
+            if hasattr(const, "co_names"):
+                found |= names(const)
+        return found
+
+    checked, crossing = 0, []
+    for info in pkgutil.walk_packages(monitorgp.__path__, "monitorgp."):
+        if info.name.endswith("__main__"):  # importing it runs the command line
+            continue
+        module = importlib.import_module(info.name)
+        for value in vars(module).values():
+            if not isinstance(value, CPUDispatcher) or value.py_func.__module__ != info.name:
+                continue
+            checked += 1
+            for name in names(value.py_func.__code__):
+                callee = value.py_func.__globals__.get(name)
+                if isinstance(callee, CPUDispatcher) and callee.py_func.__module__ != info.name:
+                    crossing.append(f"{info.name}.{value.__name__} calls {callee.py_func.__module__}.{name}")
+    if checked == 0:
+        pytest.skip("compiled with NUMBA_DISABLE_JIT=1: nothing is cached")
+    assert crossing == []
