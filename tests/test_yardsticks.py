@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from monitorgp import strategies
+from monitorgp.evolve import CALIBRATED
 from monitorgp.language import parse_program, random_batch
 from monitorgp.reading.strategy import read_strategy
 from monitorgp.sim import (
@@ -232,13 +233,29 @@ def test_baselines_command():
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     data = json.loads(done.stdout)
-    assert [f["family"] for f in data["families"]] == list(FAMILIES)
+    families = [f["family"] for f in data["families"]]
+    assert families == [f for f in FAMILIES if f in families] and len(families) >= 8
     for f in data["families"]:
         assert f["program"].startswith("MAIN:") and f["train_fitness"] > 0
     assert data["nothing"] < data["clairvoyant_bound"]
+    # By default only what the default GA's genome can express competes, as in the yardsticks.
+    assert data["max_commands"] == CALIBRATED.genome_length
+    language = DEFAULT_PARAMS.language
+    for f in data["families"]:
+        assert len(parse_program(f["program"], "baseline", language).commands) <= CALIBRATED.genome_length
     human = subprocess.run(command("baselines", "--noise", "1", "--distance", "1-4", "--pairs", "30"),
                            capture_output=True, text=True, timeout=300)
     assert human.returncode == 0 and "blind-then-PR" in human.stdout and "clairvoyant bound" in human.stdout
+    assert f"at most {CALIBRATED.genome_length} commands" in human.stdout.splitlines()[0]
+    # Lifted, longer programs compete: at long range a blind approach needs more than 30 MOVEs.
+    lifted = subprocess.run(command("baselines", "--noise", "0.2", "--distance", "15-18", "--pairs", "20", "--json",
+                                    "--any-length"), capture_output=True, text=True, timeout=300)
+    assert lifted.returncode == 0, lifted.stderr
+    lifted = json.loads(lifted.stdout)
+    assert lifted["max_commands"] is None
+    assert [f["family"] for f in lifted["families"]] == list(FAMILIES)  # every family has a program
+    assert max(len(parse_program(f["program"], "baseline", language).commands)
+               for f in lifted["families"]) > CALIBRATED.genome_length
     bad = subprocess.run(command("baselines", "--distance", "4-1"), capture_output=True, text=True)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
 

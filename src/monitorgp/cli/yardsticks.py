@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
+from ..evolve import CALIBRATED
 from ..sim import TEST_STREAM, Condition
 from .common import (
     DISTANCE_OPTION,
@@ -36,8 +37,16 @@ def baselines(
     test_seed: int = typer.Option(0, "--test-seed", help="Seed of the test pairs."),
     as_json: bool = JSON_OPTION,
     model: str = MODEL_OPTION,
+    max_commands: int = typer.Option(
+        CALIBRATED.genome_length, "--max-commands",
+        help="Only programs of at most this many commands compete: by default what the default GA's genome "
+             "can express, as in the yardsticks."),
+    any_length: bool = typer.Option(False, "--any-length", help="Lift the limit: programs of any length compete."),
 ) -> None:
-    """Tune every baseline family on training pairs; print the best of each with its program."""
+    """Tune every baseline family on training pairs; print the best of each with its program.
+
+    By default only programs the default GA's genome can express compete (as in the yardsticks a
+    study computes), so that the baselines are what evolution could have found."""
     from .. import strategies
     from ..sim import evaluate
     from ..yardsticks import (
@@ -51,15 +60,20 @@ def baselines(
     condition = Condition(noise, parse_distance(distance))
     check_positive("--pairs", pairs, MAX_TRAINING_PAIRS)
     check_positive("--test-pairs", test_pairs, MAX_TEST_PAIRS)
+    if not any_length:
+        check_positive("--max-commands", max_commands)
+    limit = None if any_length else max_commands
     train = condition.trials(seed, pairs, sim)
     test = condition.trials(test_seed, test_pairs, sim, stream=TEST_STREAM)
-    tuned = tune_all(train, test, sim, distance=condition.distance)
+    tuned = tune_all(train, test, sim, distance=condition.distance, max_commands=limit)
+    limit_text = "programs of any length" if limit is None else f"programs of at most {limit} commands"
     nothing = float(evaluate(strategies.load("nothing"), test, sim).fitness[0])
     bound = float(trial_bounds(test, sim).mean())
     if as_json:
         typer.echo(json.dumps({
             "noise": noise, "distance": list(condition.distance), "model": model, "training_pairs": pairs, "seed": seed,
-            "test_pairs": test_pairs, "test_seed": test_seed, "nothing": nothing, "clairvoyant_bound": bound,
+            "test_pairs": test_pairs, "test_seed": test_seed, "max_commands": limit,
+            "nothing": nothing, "clairvoyant_bound": bound,
             "families": [{"family": b.family, "parameters": b.parameters, "program": b.program,
                           "train_fitness": b.train_fitness, "test_fitness": b.test_fitness,
                           "candidates": b.candidates} for b in tuned],
@@ -67,7 +81,8 @@ def baselines(
         return
     console = Console(highlight=False)
     say = lambda text: console.print(text, markup=False, soft_wrap=True)  # noqa: E731
-    say(f"{condition.label()}: tuned on {pairs} training pairs (seed {seed}), scored on {test_pairs} test pairs")
+    say(f"{condition.label()}: {limit_text}, tuned on {pairs} training pairs (seed {seed}), "
+        f"scored on {test_pairs} test pairs")
     for b in tuned:
         parameters = ", ".join(f"{k} = {v:g}" for k, v in b.parameters.items())
         say(f"\n{b.family} ({parameters}): train {b.train_fitness:.1f}, test {b.test_fitness:.1f} "
