@@ -26,12 +26,14 @@ from monitorgp.evolve.operators import (
     random_commands,
     tournament,
 )
+from monitorgp.evolve.scoring import CHAMPION_POOL
 from monitorgp.language import (
     DEFAULT_LANGUAGE,
     OPCODE_COUNT,
     Genome,
     GenomeBatch,
     Op,
+    behaviour_keys,
     format_program,
     random_batch,
 )
@@ -257,7 +259,10 @@ def test_resampled_training_noise_changes_every_generation():
     result = evolve(CONDITION, 8, params)
     from monitorgp.evolve.scoring import CHAMPION_POOL
 
-    assert all(r.evaluations == params.population + CHAMPION_POOL for r in result.logbook)
+    # Every generation meets fresh noise: nothing is cached from the last one, only the genomes of
+    # a generation that run the same commands are evaluated once.
+    assert result.logbook[0].evaluations == params.population + CHAMPION_POOL
+    assert all(CHAMPION_POOL < r.evaluations < params.population + CHAMPION_POOL for r in result.logbook[1:])
     # "Training fitness" is on the fixed training trials, not on one generation's lucky draw.
     fixed = evaluate(result.best_genome, CONDITION.trials(8, params.training_pairs)).fitness[0]
     assert result.best_fitness == pytest.approx(fixed)
@@ -272,12 +277,18 @@ def test_noise_resampled_every_few_generations_keeps_the_cache_between_draws():
     assert not np.array_equal(scorer.training_trials(7).normals, scorer.training_trials(8).normals)
     every = replace(params, resample_interval=1)
     assert np.array_equal(scorer.training_trials(8).normals, Scorer(CONDITION, 8, every).training_trials(8).normals)
-    result = evolve(CONDITION, 8, params, threads=1)
+    distinct = {}  # generation -> behaviours in its population
+
+    def count(state, row):
+        distinct[row.generation] = len(set(behaviour_keys(GenomeBatch.uniform(state.commands, state.pointers),
+                                                          scorer.sim.language)))
+
+    result = evolve(CONDITION, 8, params, threads=1, on_generation=count)
     from monitorgp.evolve.scoring import CHAMPION_POOL
 
-    full = params.population + CHAMPION_POOL
-    for row in result.logbook:  # a fresh draw re-scores everyone; between draws only new behaviours are
-        assert (row.evaluations == full) == (row.generation % 4 == 0)
+    for row in result.logbook[1:]:  # a fresh draw re-scores each behaviour once; between draws only new ones
+        fresh = row.generation % 4 == 0
+        assert (row.evaluations == distinct[row.generation] + CHAMPION_POOL) == fresh
     state = result.state  # generation 14: the draw of generation 12, cached fitness still exact
     fresh = Scorer(CONDITION, 8, params).population(state.commands, state.pointers, state.generation)
     assert np.array_equal(fresh.fitness, state.fitness)
@@ -700,27 +711,67 @@ def test_the_calibrated_search_finds_a_reading_strategy_better_than_any_blind_ap
 def test_every_evaluation_of_a_run_goes_through_the_scorer_and_is_counted(monkeypatch):
     import monitorgp.evolve.scoring as scoring
 
-    scored = []
+    scored, simulated = [], []
     real = scoring.evaluate
 
     def counting(batch, trials, sim, threads):
         scored.append(len(batch))
+        simulated.append(len(batch) * len(trials))
         return real(batch, trials, sim, threads)
 
     monkeypatch.setattr(scoring, "evaluate", counting)
-    # resampled noise (a champion pool on the fixed trials), an archive and a final selection
+    # resampled noise (a champion pool on the fixed trials), an archive, a final selection and a
+    # reported fitness
     params = replace(CALIBRATED, population=40, max_generations=12, training_pairs=10, training_noise="resample",
-                     resample_interval=3, final_selection_pairs=20, final_selection_unseen=True)
+                     resample_interval=3, final_selection_pairs=20, final_selection_unseen=True, report_pairs=30)
     result = evolve(CONDITION, 6, params)
-    final = params.elite_count + 1  # the final elite and the best so far
+    final = params.elite_count + 1 + 1  # the final elite and the best so far; the result on the report pairs
     assert sum(scored) == result.state.evaluations == sum(r.evaluations for r in result.logbook) + final
     assert result.logbook[-1].total_evaluations == result.state.evaluations - final
+    assert sum(simulated) == result.state.trials
+    assert result.state.trials - sum(simulated[:-2]) == (params.elite_count + 1) * 20 + 30
     # resumed in pieces, the counts are the same, field by field
     scored.clear()
+    simulated.clear()
     piece = evolve(CONDITION, 6, params, max_new_generations=5)
     rest = evolve(CONDITION, 6, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
     assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
     assert rest.state.evaluations == result.state.evaluations == sum(scored)
+    assert rest.state.trials == result.state.trials == sum(simulated)
+    assert rest.state.reported_fitness == result.state.reported_fitness
+
+
+def test_the_reported_fitness_is_the_result_on_pairs_nothing_else_saw():
+    params = replace(SMALL, max_generations=15, training_pairs=12, final_selection_pairs=25,
+                     final_selection_unseen=True, report_pairs=40)
+    result = evolve(CONDITION, 8, params)
+    scorer = Scorer(CONDITION, 8, params)
+    report = scorer.report_trials()
+    # the report pairs follow the training and the selection pairs of the run's training stream
+    stream = CONDITION.trials(8, 12 + 25 + 40)
+    assert np.array_equal(report.pairs.start_x, stream.pairs.start_x[37:])
+    assert not np.isin(report.pairs.start_x, scorer.fixed_trials().pairs.start_x).any()
+    assert not np.isin(report.pairs.start_x, scorer.selection_trials().pairs.start_x).any()
+    assert result.state.reported_fitness == evaluate(result.best_genome, report, scorer.sim).fitness[0]
+    # by default (report_pairs 0) nothing is reported, and nothing else changes
+    plain = evolve(CONDITION, 8, replace(params, report_pairs=0))
+    assert plain.state.reported_fitness is None
+    assert plain.best_genome == result.best_genome and plain.best_fitness == result.best_fitness
+    assert plain.state.evaluations == result.state.evaluations - 1
+
+
+def test_on_fresh_noise_each_behaviour_of_a_generation_is_evaluated_once_and_nothing_else_changes():
+    params = replace(SMALL, max_generations=10, training_noise="resample", resample_interval=1)
+    scorer = Scorer(CONDITION, 9, params)
+    state, _ = initial_state(scorer)
+    for _ in range(6):
+        state, row = next_generation(scorer, state)
+        fresh = evaluate(GenomeBatch.uniform(state.commands, state.pointers),
+                         scorer.training_trials(state.generation)).fitness
+        assert np.array_equal(fresh, state.fitness)  # as if every genome were evaluated
+        distinct = len(set(behaviour_keys(GenomeBatch.uniform(state.commands, state.pointers),
+                                          scorer.sim.language)))
+        assert row.evaluations == distinct + CHAMPION_POOL < params.population + CHAMPION_POOL
 
 
 def test_only_the_scorer_calls_the_evaluator():

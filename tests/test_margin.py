@@ -98,3 +98,49 @@ def test_shares_judged_on_many_fresh_pairs(atlas_store):
     assert counted["judged_median_run_reaches"] == sum(m.judged_median_share >= 0.75 for m in margins)
     assert all(m.judged_shares is None for m in plain) and "judged_best_run_reaches" not in verdict(plain)
     assert "judged_best_share" not in plain[0].row()
+
+
+def test_the_judged_criterion_of_a_stored_study_is_against_the_best_program_known_for_each_cell(atlas_store):
+    from monitorgp import strategies
+    from monitorgp.config import to_dict
+    from monitorgp.experiment import pick_best_run
+    from monitorgp.language import format_program
+    from monitorgp.studies.judged import judge_cells, judged_verdict, judging_seed
+
+    db, _, source_id, _ = atlas_store
+    pairs = 400
+    with Store.open(db, readonly=True) as store:
+        entry = next(e for e in store.experiments() if e["id"] == source_id)
+        experiment = experiment_from_definition(entry["definition"])
+        judged = judge_cells(store, source_id, experiment, pairs=pairs)
+        assert len(judged) == len(experiment.cells())
+        sim = to_dict(experiment.sim)
+        every_run = [r for r in store.runs() if r.finished]
+        runs = store.experiment_runs(source_id)
+        for cell, j in zip(experiment.cells(), judged, strict=True):
+            c = cell.condition
+            # Every candidate, by hand: each experiment's tuned baselines of the condition, every stored run.
+            candidates = [b.program for e in store.experiments() if e["definition"]["sim"] == sim
+                          for y in map(CellYardsticks.from_dict, store.yardsticks(e["id"]).values())
+                          if (y.noise, tuple(y.distance)) == (c.noise, c.distance) for b in y.baselines]
+            candidates += [r.best_program for r in every_run if r.definition["condition"]["noise"] == c.noise
+                           and tuple(r.definition["condition"]["distance"]) == c.distance]
+            records = [r for i, _, r in runs if i == cell.index]
+            trials = c.trials(judging_seed(c), pairs, experiment.sim, stream=JUDGING_STREAM)
+            genomes = [parse_program(p) for p in candidates + [r.best_program for r in records]]
+            genomes.append(parse_program(format_program(strategies.load("nothing"))))
+            fitness = evaluate(GenomeBatch.from_genomes(genomes), trials, experiment.sim).fitness
+            best_known, nothing = fitness[: len(candidates)].max(), fitness[-1]
+            assert j.best_known == pytest.approx(best_known) and j.nothing == pytest.approx(nothing)
+            evolved = fitness[len(candidates) : -1]
+            assert j.shares == pytest.approx(list((evolved - nothing) / (best_known - nothing)))
+            assert max(j.shares) <= 1 + 1e-9  # no run beats the best known program: it is one of them
+            assert records[j.picked] is not None and j.picked == records.index(pick_best_run(records))
+            assert j.optimism == pytest.approx(records[j.picked].picking_fitness - evolved[j.picked])
+            assert j.picked_share_se > 0 or j.margin <= 0
+    counted = judged_verdict(judged)
+    assert counted["cells"] == len(judged)
+    assert counted["picked_run_reaches"] == sum(j.picked_share >= 0.95 for j in judged)
+    assert counted["median_run_reaches"] == sum(j.median_share >= 0.85 for j in judged)
+    optimism = [j.optimism for j in judged]
+    assert counted["mean_optimism"] == pytest.approx(np.mean(optimism), abs=0.01)

@@ -52,6 +52,27 @@ def test_a_finished_run_is_stored_whole(tmp_path):
         assert len(store.runs()) == 1
 
 
+def test_a_store_from_before_the_trial_count_reads_it_as_unknown_and_gains_the_columns_on_write(tmp_path):
+    path = tmp_path / "old.db"
+    spec = replace(SPEC, params=replace(SPEC.params, max_generations=5, report_pairs=20))
+    with Store.open(path) as store:
+        record = run_stored(store, spec)
+        assert record.trials > record.evaluations > 0 and record.reported_fitness is not None
+    with sqlite3.connect(path) as conn:  # as a store written before the columns existed
+        conn.execute("ALTER TABLE runs DROP COLUMN trials")
+        conn.execute("ALTER TABLE runs DROP COLUMN reported_fitness")
+    before = digest(path)
+    with Store.open(path, readonly=True) as store:  # read as it is: not measured
+        old = store.runs()[0]
+        assert (old.trials, old.reported_fitness) == (None, None)
+        assert old.picking_fitness == old.best_fitness == record.best_fitness
+    assert digest(path) == before
+    with Store.open(path) as store:  # opened to write, it gains them; the old run keeps NULL
+        assert store.runs()[0].trials is None
+        again = run_stored(store, replace(spec, seed=10))
+        assert again.trials > 0 and again.picking_fitness == again.reported_fitness != again.best_fitness
+
+
 class Crash(Exception):
     pass
 
@@ -191,3 +212,16 @@ def test_sigkill_and_restart_ends_bit_identical(tmp_path, kills):
     assert done.returncode == 0, done.stderr
     assert stored_run(killed) == stored_run(straight)
     assert json.loads(done.stdout)["best_program"].startswith("MAIN:")
+
+
+def test_a_cell_picks_its_best_run_by_the_reported_fitness_where_runs_measured_it():
+    from monitorgp.experiment import RunRecord, pick_best_run
+
+    def record(run_id, train, reported=None):
+        return RunRecord(run_id, str(run_id), {}, "finished", 1, "stagnation", 1, train, "MAIN:\n", None, 0, 0.0,
+                         reported_fitness=reported)
+
+    lucky, sound = record(1, 1200.0, 1050.0), record(2, 1150.0, 1100.0)
+    assert pick_best_run([lucky, sound]) is sound  # the lucky fit of its pairs does not win
+    assert pick_best_run([record(1, 1200.0), record(2, 1150.0)]).id == 1  # unmeasured: by training fitness
+    assert pick_best_run([record(3, 1000.0, 1100.0), sound]).id == 2  # a tie: the earliest stored

@@ -24,6 +24,7 @@ from ..experiment import (
     Store,
     definition_key,
     experiment_from_definition,
+    pick_best_run,
     run_experiment,
     stored_experiment,
 )
@@ -75,8 +76,7 @@ def transfer_sources(store: Store, experiment_id: int, experiment: Experiment) -
     for index, _replicate, record in store.experiment_runs(experiment_id):
         if not record.finished:
             return None
-        if index not in winners or (record.best_fitness, -record.id) > (winners[index].best_fitness, -winners[index].id):
-            winners[index] = record
+        winners[index] = record if index not in winners else pick_best_run([winners[index], record])
     if len(winners) < len(cells):
         return None
     tuned = {i: CellYardsticks.from_dict(yardsticks[i]).best_baseline for i in range(len(cells))}

@@ -101,10 +101,14 @@ def _print_result(record, spec, db: Path, as_json: bool) -> None:
     result = {
         "best_program": record.best_program,
         "train_fitness": record.best_fitness,
+        # The result's fitness on pairs neither the search nor its final choice saw (report_pairs;
+        # null when not measured): unlike train_fitness, not flattered by the choice.
+        "reported_fitness": record.reported_fitness,
         "test_fitness": record.test_fitness,
         "generations": record.generations,
         "stop_reason": record.stop_reason,
         "evaluations": record.evaluations,
+        "trials": record.trials,
         "seed": spec.seed,
         "noise": condition.noise,
         "distance": list(condition.distance),
@@ -120,6 +124,8 @@ def _print_result(record, spec, db: Path, as_json: bool) -> None:
     out.print(record.best_program, markup=False, end="")
     out.print(
         f"training fitness {record.best_fitness:.2f} on {ga.training_pairs} pairs; "
+        + (f"reported fitness {record.reported_fitness:.2f} on {ga.report_pairs} unseen pairs; "
+           if record.reported_fitness is not None else "") +
         f"test fitness {record.test_fitness:.2f} on {ga.test_pairs} fresh pairs; "
         f"{record.generations} generations ({record.stop_reason}); run {record.id} in {db}",
         markup=False, soft_wrap=True,

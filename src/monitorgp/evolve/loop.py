@@ -37,38 +37,40 @@ def generation_rng(seed: int, generation: int) -> np.random.Generator:
 
 def initial_state(scorer: Scorer) -> tuple[GAState, LogRow]:
     """Generation 0: a random population, scored."""
-    started, counted = time.perf_counter(), scorer.evaluations
+    started, mark = time.perf_counter(), scorer.mark()
     p = scorer.params
     commands, pointers = initial_population(generation_rng(scorer.seed, 0), p.population, p.genome_length,
                                             scorer.sim.language, p.command_distribution)
     scored = scorer.population(commands, pointers, 0)
     best, best_fitness = scorer.champion(commands, pointers, scored.fitness)
+    evaluated, simulated = scorer.since(mark)
     state = GAState(
         generation=0, commands=commands, pointers=pointers, fitness=scored.fitness,
         reading_driven=scored.reading_driven, cells=scored.cells,
         best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
-        best_fitness=best_fitness, best_generation=0, stagnation=0, evaluations=scorer.evaluations - counted,
+        best_fitness=best_fitness, best_generation=0, stagnation=0, evaluations=evaluated, trials=simulated,
         **_archive_fields(p, None, commands, pointers, scored),
     )
-    return state, _row(state, p, scorer.evaluations - counted, time.perf_counter() - started, 0)
+    return state, _row(state, p, evaluated, time.perf_counter() - started, 0)
 
 
 def next_generation(scorer: Scorer, state: GAState) -> tuple[GAState, LogRow]:
     """Breed, score, select and account one generation."""
-    started, counted = time.perf_counter(), scorer.evaluations
+    started, mark = time.perf_counter(), scorer.mark()
     g = state.generation + 1
     offspring = breed(scorer.params, scorer.sim.language, state, generation_rng(scorer.seed, g))
     scored = scorer.offspring(state, offspring, g)
     best, best_fitness = scorer.champion(offspring.commands, offspring.pointers, scored.fitness)
-    evaluated = scorer.evaluations - counted
-    new = successor(scorer.params, state, offspring, scored, best, best_fitness, evaluated)
-    return new, _row(new, scorer.params, evaluated, time.perf_counter() - started, state.stagnation)
+    spent = scorer.since(mark)
+    new = successor(scorer.params, state, offspring, scored, best, best_fitness, spent)
+    return new, _row(new, scorer.params, spent[0], time.perf_counter() - started, state.stagnation)
 
 
 def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Scored, best: int,
-              best_fitness: float, evaluated: int) -> GAState:
+              best_fitness: float, spent: tuple[int, int]) -> GAState:
     """The state after ``state``: the scored offspring, the best so far (replaced only by a strictly
-    better champion), the stagnation count and the archive brought up to date."""
+    better champion), the stagnation count, the (evaluations, trials) ``spent`` and the archive
+    brought up to date."""
     improved = best_fitness > state.best_fitness
     commands, pointers = offspring.commands, offspring.pointers
     return GAState(
@@ -79,7 +81,7 @@ def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Sc
         best_fitness=best_fitness if improved else state.best_fitness,
         best_generation=state.generation + 1 if improved else state.best_generation,
         stagnation=0 if improved else state.stagnation + 1,
-        evaluations=state.evaluations + evaluated,
+        evaluations=state.evaluations + spent[0], trials=state.trials + spent[1],
         **_archive_fields(params, state.archive, commands, pointers, scored),
     )
 
@@ -222,7 +224,24 @@ def evolve(
             on_generation(state, row)
     if reason is not None and params.final_selection_pairs > 0:
         state = final_selection(scorer, state)
+    if reason is not None and params.report_pairs > 0:
+        state = reported(scorer, state)
     return RunResult(state=state, logbook=logbook, stop_reason=reason)
+
+
+def reported(scorer: Scorer, state: GAState) -> GAState:
+    """The run's result with its reported fitness: the model's fitness on ``report_pairs`` pairs
+    that neither the search nor the final selection saw.
+
+    The result was chosen as the best of many on the pairs it was scored on, so its score there
+    flatters it (the winner's curse); a fresh score does not, and a cell that picks its best run by
+    it cannot be won by a lucky fit. Deterministic and idempotent.
+    """
+    mark = scorer.mark()
+    score = scorer.model_fitness(state.best_commands[None], state.best_pointers[None], scorer.report_trials())
+    evaluated, simulated = scorer.since(mark)
+    return replace(state, reported_fitness=float(score[0]), evaluations=state.evaluations + evaluated,
+                   trials=state.trials + simulated)
 
 
 def final_selection(scorer: Scorer, state: GAState) -> GAState:
@@ -238,11 +257,13 @@ def final_selection(scorer: Scorer, state: GAState) -> GAState:
     result is judged, as in the retest, by the fitness of SPEC §5.
     Deterministic and idempotent.
     """
-    counted = scorer.evaluations
+    mark = scorer.mark()
     top = np.argsort(-state.fitness, kind="stable")[: max(1, scorer.params.elite_count)]
     commands = np.concatenate([state.best_commands[None], state.commands[top]])
     pointers = np.concatenate([state.best_pointers[None], state.pointers[top]])
     scores = scorer.model_fitness(commands, pointers, scorer.selection_trials())
     best = int(np.argmax(scores))
+    evaluated, simulated = scorer.since(mark)
     return replace(state, best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
-                   best_fitness=float(scores[best]), evaluations=state.evaluations + scorer.evaluations - counted)
+                   best_fitness=float(scores[best]), evaluations=state.evaluations + evaluated,
+                   trials=state.trials + simulated)

@@ -173,6 +173,11 @@ TABLE: tuple[Parameter, ...] = (
     _added_later("final_selection_unseen", (False, False, False, True),
                  "whether those pairs are all unseen by the search, so that the result's score is an honest "
                  "estimate (false: they begin with the training pairs)", boolean, neutral=False),
+    _added_later("report_pairs", (0, 0, 0, 0),
+                 "at the end, the run's result is also scored on this many pairs of its training stream that "
+                 "neither the search nor the final selection saw: its reported fitness, an honest estimate by which "
+                 "a cell picks its best run (0: none; the cell picks by training fitness)", at_least(0, MAX_PAIRS),
+                 neutral=0),
     _added_later("archive_share", (0.0, 0.0, 0.2, 0.2),
                  "share of the offspring bred from a behaviour archive, the best genome of each cell of a grid of "
                  "sensing and acting descriptors (evolve.archive)", PROBABILITY, neutral=0.0),
@@ -227,6 +232,7 @@ class GAParams:
     training_tail_weight: float = _field("training_tail_weight")
     final_selection_pairs: int = _field("final_selection_pairs")
     final_selection_unseen: bool = _field("final_selection_unseen")
+    report_pairs: int = _field("report_pairs")
     archive_share: float = _field("archive_share")
 
     def __post_init__(self) -> None:
@@ -248,7 +254,7 @@ class GAParams:
     def check_fits(self, sim: SimParams) -> None:
         """Refuse (ValueError) a run whose trial sets would not fit the evaluator's noise-table
         limit under ``sim``'s step budget."""
-        for name in ("training_pairs", "test_pairs", "final_selection_pairs"):
+        for name in ("training_pairs", "test_pairs", "final_selection_pairs", "report_pairs"):
             count = getattr(self, name)
             if count:
                 try:

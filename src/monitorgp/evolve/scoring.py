@@ -75,6 +75,7 @@ class Scorer:
     sim: SimParams = DEFAULT_PARAMS
     threads: int | None = None
     evaluations: int = 0  # genomes evaluated so far, each over the trials it was scored on
+    trials: int = 0  # trials simulated so far: each evaluation's genomes × its trials (the cost no machine changes)
     _fixed: Trials | None = field(default=None, repr=False)
     _drawn: tuple[int, Trials] | None = field(default=None, repr=False)  # (draw, its trials): resampled noise
     # (generation, behaviour keys of its population): carried from one generation to the next, so
@@ -111,6 +112,23 @@ class Scorer:
             return self.condition.trials(self.seed, p.final_selection_pairs, self.sim, first=p.training_pairs)
         return self.condition.trials(self.seed, max(p.final_selection_pairs, p.training_pairs), self.sim)
 
+    def report_trials(self) -> Trials:
+        """The reported fitness's pairs: of the training stream, after the training pairs and the
+        final selection's, so that neither the search nor the final choice saw them."""
+        p = self.params
+        return self.condition.trials(self.seed, p.report_pairs, self.sim,
+                                     first=p.training_pairs + p.final_selection_pairs)
+
+    # ------------------------------------------------------------------------- accounting
+
+    def mark(self) -> tuple[int, int]:
+        """(evaluations, trials) so far: what :meth:`since` counts from."""
+        return self.evaluations, self.trials
+
+    def since(self, mark: tuple[int, int]) -> tuple[int, int]:
+        """(evaluations, trials) spent since ``mark``."""
+        return self.evaluations - mark[0], self.trials - mark[1]
+
     # ------------------------------------------------------------------------- scoring
 
     @property
@@ -123,8 +141,9 @@ class Scorer:
         return replace(self.sim, closeness_scale=scale)
 
     def _evaluate(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials, sim: SimParams) -> Evaluation:
-        """The one call of the evaluator, and the one place evaluations are counted."""
+        """The one call of the evaluator, and the one place evaluations and trials are counted."""
         self.evaluations += len(commands)
+        self.trials += len(commands) * len(trials)
         return evaluate(GenomeBatch.uniform(commands, pointers), trials, sim, self.threads)
 
     def reward(self, result: Evaluation) -> np.ndarray:
@@ -159,8 +178,11 @@ class Scorer:
         dead code) or as another new one: one genome per new behaviour is evaluated.
         """
         if self.fresh_noise(generation):
-            self._keys = None
-            return self.population(offspring.commands, offspring.pointers, generation)
+            # Nothing scored before counts on new noise; but within the generation every genome
+            # meets the same trials, so each behaviour is still evaluated once.
+            keys = self._keys_of(offspring.commands, offspring.pointers)
+            self._keys = (generation, keys)
+            return self._distinct(offspring.commands, offspring.pointers, keys, generation)
         last = Scored(parents.fitness, parents.reading_driven, parents.cells)
         scored = last.rows(offspring.sources)
         old_keys = self._population_keys(parents)
@@ -189,6 +211,18 @@ class Scorer:
                 values[targets] = new[slots]
         self._keys = (generation, keys)
         return scored
+
+    def _distinct(self, commands: np.ndarray, pointers: np.ndarray, keys: list[bytes], generation: int) -> Scored:
+        """Every genome scored on generation ``generation``'s trials, one evaluation per behaviour."""
+        slot_of: dict[bytes, int] = {}  # behaviour -> its row among the evaluated
+        representatives, slots = [], []
+        for i, key in enumerate(keys):
+            if key not in slot_of:
+                slot_of[key] = len(representatives)
+                representatives.append(i)
+            slots.append(slot_of[key])
+        computed = self.population(commands[representatives], pointers[representatives], generation)
+        return computed.rows(np.array(slots))
 
     def _population_keys(self, state: GAState) -> list[bytes]:
         if self._keys is None or self._keys[0] != state.generation:

@@ -45,6 +45,13 @@ class GAState:
     archive_commands: np.ndarray | None = None
     archive_pointers: np.ndarray | None = None
     archive_fitness: np.ndarray | None = None
+    # Trials simulated so far: each scoring's genomes × the trials it was scored on, every scoring
+    # counted (the cost no machine's speed changes). A checkpoint written before it existed
+    # reads back as 0 and counts from there.
+    trials: int = 0
+    # The run's result scored on pairs the search never saw (GAParams.report_pairs): an honest
+    # estimate of its fitness, by which a cell picks its best run. None: not measured.
+    reported_fitness: float | None = None
 
     def __post_init__(self) -> None:
         if self.reading_driven is None:

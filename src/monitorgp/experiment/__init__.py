@@ -14,7 +14,7 @@ from .design import (
 from .executors import DaskExecutor, ExecutorError, ProcessExecutor, SerialExecutor, make_executor
 from .runner import Progress, SideTask, run_chunk, run_experiment
 from .runs import RunSpec, advance, retest, run_stored
-from .store import RETEST_FIELDS, RunRecord, Store, StoreError, definition_key
+from .store import RETEST_FIELDS, RunRecord, Store, StoreError, definition_key, pick_best_run
 
 __all__ = [
     "RETEST_FIELDS",
@@ -25,6 +25,7 @@ __all__ = [
     "ProcessExecutor",
     "Progress",
     "RunRecord",
+    "pick_best_run",
     "RunSpec",
     "SerialExecutor",
     "Store",

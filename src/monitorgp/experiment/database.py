@@ -38,7 +38,9 @@ CREATE TABLE runs (
     best_program TEXT,                  -- canonical text
     best_genome TEXT,                   -- JSON {"commands": [[op, a, b], ...], "pointers": [...]}
     test_seed INTEGER,
-    test_fitness REAL                   -- mean over the retest pairs
+    test_fitness REAL,                  -- mean over the retest pairs
+    trials INTEGER,                     -- trials simulated (genomes x pairs of every scoring), NULL before they were counted
+    reported_fitness REAL               -- the result's fitness on pairs the search never saw (GAParams.report_pairs)
 );
 CREATE TABLE logbook (
     run_id INTEGER NOT NULL REFERENCES runs(id),
@@ -98,6 +100,13 @@ CREATE TABLE IF NOT EXISTS optima (
     created TEXT NOT NULL
 )
 """
+
+#: Columns added to tables of schema 2 after it was released, added on first write (older stores
+#: lack them and read them as NULL): (table, column, declaration).
+ADDITIVE_COLUMNS = (
+    ("runs", "trials", "INTEGER"),
+    ("runs", "reported_fitness", "REAL"),
+)
 
 RETEST_FIELDS = ("start_distance", "final_distance", "hits", "monitors", "readings",
                  "monitor_cost", "energy", "steps", "moves", "distance_travelled", "pr_distance",
@@ -182,12 +191,33 @@ def connect(path: Path, create: bool = True, readonly: bool = False) -> sqlite3.
             for statement in ADDITIVE_SCHEMA.split(";"):
                 if statement.strip():
                     conn.execute(statement)
+            _add_columns(conn)
             if conn.execute("PRAGMA journal_mode = WAL").fetchone()[0].lower() != "wal":
                 raise StoreError(f"{path}: cannot switch the database to WAL mode")
             conn.execute("PRAGMA synchronous = NORMAL")
     except sqlite3.OperationalError as exc:
         raise StoreError(f"{path}: {sqlite_reason(exc)}") from None
     return conn
+
+
+def _add_columns(conn: sqlite3.Connection) -> None:
+    """Add the ADDITIVE_COLUMNS an older store lacks, in one transaction (each is NULL in the rows
+    it already holds, which is what they mean: not measured)."""
+    missing = []
+    for table, column, declaration in ADDITIVE_COLUMNS:
+        present = {row[1] for row in conn.execute(f"PRAGMA table_info({table})")}
+        if column not in present:
+            missing.append(f"ALTER TABLE {table} ADD COLUMN {column} {declaration}")
+    if not missing:
+        return
+    conn.execute("BEGIN IMMEDIATE")
+    try:
+        for statement in missing:
+            conn.execute(statement)
+        conn.execute("COMMIT")
+    except BaseException:
+        conn.execute("ROLLBACK")
+        raise
 
 
 def _create(conn: sqlite3.Connection) -> None:

@@ -57,6 +57,7 @@ __all__ = [
     "StoreError",
     "definition_key",
     "inspect",
+    "pick_best_run",
 ]
 
 
@@ -79,10 +80,23 @@ class RunRecord:
     best_genome: dict[str, Any] | None
     test_seed: int | None
     test_fitness: float | None
+    trials: int | None = None  # trials simulated (None: stored before they were counted)
+    reported_fitness: float | None = None  # on pairs the search never saw (None: not measured)
 
     @property
     def finished(self) -> bool:
         return self.status == "finished"
+
+    @property
+    def picking_fitness(self) -> float | None:
+        """The fitness by which a cell picks its best run: the reported one where the run measured
+        it (pairs the search did not fit, so a lucky fit cannot win), else the training fitness."""
+        return self.best_fitness if self.reported_fitness is None else self.reported_fitness
+
+
+def pick_best_run(records: Sequence[RunRecord]) -> RunRecord:
+    """A cell's best run: the highest :attr:`RunRecord.picking_fitness`, the earliest stored on a tie."""
+    return max(records, key=lambda r: (r.picking_fitness, -r.id))
 
 
 class Store:
@@ -155,6 +169,7 @@ class Store:
             best_program=data["best_program"],
             best_genome=json.loads(data["best_genome"]) if data["best_genome"] else None,
             test_seed=data["test_seed"], test_fitness=data["test_fitness"],
+            trials=data.get("trials"), reported_fitness=data.get("reported_fitness"),
         )
 
     def start_run(self, definition: dict[str, Any]) -> RunRecord:
@@ -332,9 +347,10 @@ class Store:
             conn.execute(
                 "UPDATE runs SET status = 'finished', updated = ?, generations = ?, stop_reason = ?,"
                 " evaluations = ?, best_fitness = ?, best_program = ?, best_genome = ?, test_seed = ?,"
-                " test_fitness = ? WHERE id = ?",
+                " test_fitness = ?, trials = ?, reported_fitness = ? WHERE id = ?",
                 (now(), state.generation, stop_reason, state.evaluations, state.best_fitness,
-                 best_program, json.dumps(genome), test_seed, test_fitness, run_id),
+                 best_program, json.dumps(genome), test_seed, test_fitness, state.trials,
+                 state.reported_fitness, run_id),
             )
             # The checkpoint is only needed to resume; a finished run keeps its result instead.
             conn.execute("DELETE FROM checkpoints WHERE run_id = ?", (run_id,))

@@ -4,6 +4,9 @@
 * :mod:`.paper` — what Atkin & Cohen (1993) reported, and the one rule by which a strategy
   *agrees* with a cell of their Table 1 (a public module: ``paper.agrees``, ``paper.TABLE_1``, …);
 * :mod:`.margin` — does evolution reach the best known strategy? Shares of each cell's margin;
+* :mod:`.judged` — the criterion judged on fresh pairs against the best program known for each
+  cell (tuned baselines and every stored run), with standard errors and the honesty of the
+  picking fitness (``judge_cells``, ``judged_verdict``);
 * :mod:`.model_selection` — which candidate model's optimum agrees best with the paper (a public
   module: ``model_selection.select``, ``model_selection.markdown``, …);
 * :mod:`.calibration` — does a GA setting find the monitoring strategies? (``judge``);
@@ -28,6 +31,7 @@ from .atlas import (
     transfer_sentence,
 )
 from .calibration import CellVerdict, RunVerdict, blind_share_within, judge, verdict_rows
+from .judged import JudgedCell, judge_cells, judged_verdict, judging_seed
 from .margin import (
     BEST_TARGET,
     JUDGING_PAIRS,
@@ -47,6 +51,10 @@ __all__ = [
     "CellMargin",
     "CellSummary",
     "CellVerdict",
+    "JudgedCell",
+    "judge_cells",
+    "judged_verdict",
+    "judging_seed",
     "EvolvedPoint",
     "PhasePoint",
     "Rule",

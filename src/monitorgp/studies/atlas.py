@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from ..atlas import AtlasDesign, find_experiment, transfer_sources
-from ..experiment import Store
+from ..experiment import Store, pick_best_run
 from ..language import parse_program
 from ..reading import read_strategy
 from ..sim import TEST_STREAM, trace
@@ -183,7 +183,7 @@ def _read_evolution(store: Store, design: AtlasDesign, missing: list[str]) -> li
         if not records or cell.index not in yardsticks:
             continue
         y = CellYardsticks.from_dict(yardsticks[cell.index])
-        best = max(records, key=lambda r: (r.best_fitness, -r.id))
+        best = pick_best_run(records)
         genome = parse_program(best.best_program, f"run {best.id}", experiment.sim.language)
         trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim,
                                        stream=TEST_STREAM)

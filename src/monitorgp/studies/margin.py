@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ..experiment import Experiment, Store
+from ..experiment import Experiment, Store, pick_best_run
 from ..sim import Condition
 from ..yardsticks import CellYardsticks
 
@@ -152,7 +152,7 @@ def cell_margins(store: Store, experiment_id: int, experiment: Experiment,
         records = [record for _, record in sorted(runs.get(cell.index, []), key=lambda item: item[0])]
         if y is None or not records:
             continue
-        best = max(records, key=lambda r: (r.best_fitness, -r.id))
+        best = pick_best_run(records)
         judged = (judged_shares([r.best_program for r in records], y, experiment, cell, judging_pairs)
                   if judging_pairs else None)
         out.append(CellMargin(

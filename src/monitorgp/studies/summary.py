@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .. import strategies
-from ..experiment import Experiment, Store, StoreError, stored_experiment
+from ..experiment import Experiment, Store, StoreError, pick_best_run, stored_experiment
 from ..reading import trial_measures
 from ..sim import TEST_STREAM, Condition, evaluate
 
@@ -74,7 +74,7 @@ def summarize(store: Store, experiment_id: int, experiment: Experiment) -> list[
             out.append(CellSummary(cell.index, cell.condition, len(records), 0, started,
                                    nothing_fitness=nothing_fitness))
             continue
-        best = max(done, key=lambda r: (r.best_fitness, -r.id))
+        best = pick_best_run(done)
         out.append(CellSummary(
             index=cell.index, condition=cell.condition, runs=len(records), finished=len(done),
             started=started, best_run_id=best.id, best_seed=best.definition["seed"],
