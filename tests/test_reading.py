@@ -183,6 +183,36 @@ def test_an_occasional_extra_move_lowers_confidence_not_the_constant():
     assert r.families[0] == "PR" and r.labels[0].constants["c"] == pytest.approx(0.4, abs=0.02)
 
 
+ASIDE_THEN_HANDLER = ("MAIN:\n  ENABLE EVA 3\n  LOOP 10 TIMES\n  LOOP 3 TIMES\n  SETCOURSEGOAL\n  TURNLEFT\n"
+                      "  MONITOR EVA 3\n"
+                      "EVA 3 HANDLER:\n  IF EVA 3 <= 0.6 THEN STOP\n  SETCOURSEGOAL\n  LOOP EVA 3 TIMES\n"
+                      "  LOOP 3 TIMES\n  MOVE\n")
+
+
+@pytest.mark.parametrize("distance", [(1, 4), (2, 10), (15, 18)])
+def test_reduction_by_a_reading_taken_45_degrees_aside_from_the_handler(distance):
+    # The paper study's w = 0.2, 15–18 winner reads 45° aside, turns to the goal and moves by the
+    # reading, partly in the EVA 3 handler: proportional reduction in units of that reading.
+    r = read(ASIDE_THEN_HANDLER, distance=distance)
+    assert r.families == ["PR"] and r.labels[0].constants["c"] == pytest.approx(0.3, abs=0.01)
+    assert {reading.aim for reading in r.readings} == {1}
+
+
+def test_reduction_by_a_reading_45_degrees_aside_in_the_main_program_with_a_fixed_part():
+    r = read(program("LOOP 10 TIMES; LOOP 3 TIMES; SETCOURSEGOAL; TURNRIGHT; MONITOR EVA 3; "
+                     "IF EVA 3 <= 0.6 THEN STOP; SETCOURSEGOAL; MOVE; MOVE; LOOP EVA 3 TIMES; LOOP 4 TIMES; MOVE"))
+    (label,) = r.labels
+    assert label.family == "DPR" and {reading.aim for reading in r.readings} == {-1}
+    assert label.constants["c"] == pytest.approx(0.4, abs=0.01) and label.constants["b"] == pytest.approx(0.2, abs=0.01)
+
+
+def test_readings_further_aside_than_45_degrees_are_not_a_law():
+    # 90° aside the sensor ranges the side, not the goal: no movement law is read from it.
+    r = read(program("LOOP 10 TIMES; LOOP 3 TIMES; SETCOURSEGOAL; TURNLEFT; TURNLEFT; MONITOR EVA 3; "
+                     "IF EVA 3 <= 0.6 THEN STOP; SETCOURSEGOAL; LOOP EVA 3 TIMES; LOOP 3 TIMES; MOVE"))
+    assert not {"PR", "DPR", "PR²"} & set(r.families)
+
+
 def test_check_through_the_handler_looking_aside():
     text = ("MAIN:\n  ENABLE EVA 3\n  SETCOURSEGOAL\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  TURNRIGHT\n"
             "  MONITOR EVA 3\n  SETCOURSEGOAL\n  MOVE\n  MOVE\n  MOVE\n"

@@ -5,7 +5,8 @@ the heading relative to the goal, the distance moved before the next reading (or
 whether a hit or a STOP followed. Then:
 
 * **no monitoring** — most trials take no range reading; **monitors once** — most take exactly one;
-* the *movement law* between a reading taken facing the goal and the next reading is fitted as
+* the *movement law* between a reading taken facing the goal (or 45° aside of it, where most are)
+  and the next reading is fitted as
   m = c·⌊z⌋ (**PR(c)**), m = b + c·⌊z⌋ with b ≥ one step (**DPR(c, b)**), m = c·⌊z⌋²
   (**PR²**), or m = a constant (**periodic**, when there are several readings per trial and no move
   is scaled by a reading). ⌊z⌋ because ``LOOP EVA 3 TIMES`` repeats ⌊z⌋ times;
@@ -160,9 +161,26 @@ def _consensus(u: np.ndarray, m: np.ndarray, basis, tolerance: float, intercept:
     return float(b), float(c), float(np.mean(np.abs(m - b - c * x) <= tolerance))
 
 
+def _law_points(readings: Sequence[Reading]) -> tuple[list[Reading], int]:
+    """The readings a movement law is fitted on, and their aim: those followed by free movement,
+    taken facing the goal, or 45° aside of it where most such readings are.
+
+    A reading 45° aside still ranges the obstacle near the goal (at about √2 times the distance),
+    and a program that reads there, turns to the goal and moves by the reading reduces
+    proportionally, in units of that reading: the w = 0.2, 15–18 winner of the paper study reads
+    so, with its movement partly in the EVA 3 handler. Readings further aside see the face at a
+    slant or not at all.
+    """
+    free = [r for r in readings if not r.hit and not r.stopped and r.moved > 0]
+    by_aim = {aim: [r for r in free if r.aim == aim] for aim in (0, 1, -1)}
+    aim = max(by_aim, key=lambda a: (len(by_aim[a]), a == 0))  # facing wins a tie
+    return by_aim[aim], aim
+
+
 def movement_law(readings: Sequence[Reading], step: float, scaled: bool) -> Label | None:
-    """The law of the distance moved after each facing reading followed by free movement."""
-    points = [r for r in readings if r.aim == 0 and not r.hit and not r.stopped and r.moved > 0]
+    """The law of the distance moved after each reading (facing the goal, or 45° aside where
+    most are) followed by free movement."""
+    points, aim = _law_points(readings)
     if len(points) < 2:
         return None
     u = np.floor(np.array([r.value for r in points]) + 1e-9)
