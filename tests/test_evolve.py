@@ -788,3 +788,27 @@ def test_only_the_scorer_calls_the_evaluator():
                     and evaluators & {a.name for a in node.names}):
                 callers.add(path.name)
     assert callers == {"scoring.py"}
+
+
+def test_with_fitness_memory_a_survivors_fitness_is_its_mean_over_every_draw_it_met():
+    params = replace(CALIBRATED, population=60, max_generations=16, training_pairs=12, training_noise="resample",
+                     resample_interval=1, fitness_memory=True, final_selection_pairs=0)
+    result = evolve(CONDITION, 11, params)
+    state = result.state
+    scorer = Scorer(CONDITION, 11, params)
+    oldest = int(np.argmax(state.draws))
+    draws = int(state.draws[oldest])
+    assert draws >= 3  # an elite survived several draws
+    genome = (state.commands[oldest : oldest + 1], state.pointers[oldest : oldest + 1])
+    scores = [scorer.training_fitness(*genome, scorer.training_trials(g))[0]
+              for g in range(state.generation - draws + 1, state.generation + 1)]
+    assert state.fitness[oldest] == pytest.approx(np.mean(scores), rel=1e-12)
+    assert (state.draws == 1).any()  # new genomes are one draw's
+    # Same seed, any thread count, straight or in pieces: the same run; without memory, another.
+    piece = evolve(CONDITION, 11, params, max_new_generations=6, threads=2)
+    rest = evolve(CONDITION, 11, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=1)
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
+    assert np.array_equal(rest.state.draws, state.draws)
+    plain = evolve(CONDITION, 11, replace(params, fitness_memory=False))
+    assert plain.state.draws is None
+    assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in result.logbook]

@@ -49,7 +49,7 @@ def initial_state(scorer: Scorer) -> tuple[GAState, LogRow]:
         reading_driven=scored.reading_driven, cells=scored.cells,
         best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
         best_fitness=best_fitness, best_generation=0, stagnation=0, evaluations=evaluated, trials=simulated,
-        **_archive_fields(p, None, commands, pointers, scored),
+        **_archive_fields(p, None, commands, pointers, scored), **_memory(p, scored),
     )
     return state, _row(state, p, evaluated, time.perf_counter() - started, 0)
 
@@ -82,7 +82,7 @@ def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Sc
         best_generation=state.generation + 1 if improved else state.best_generation,
         stagnation=0 if improved else state.stagnation + 1,
         evaluations=state.evaluations + spent[0], trials=state.trials + spent[1],
-        **_archive_fields(params, state.archive, commands, pointers, scored),
+        **_archive_fields(params, state.archive, commands, pointers, scored), **_memory(params, scored),
     )
 
 
@@ -111,6 +111,11 @@ def _archive_fields(params: GAParams, archive: Archive | None, commands, pointer
                                                                       scored.cells)
     return {"archive_commands": archive.commands, "archive_pointers": archive.pointers,
             "archive_fitness": archive.fitness}
+
+
+def _memory(params: GAParams, scored: Scored) -> dict:
+    """The GAState field of fitness memory (none without it)."""
+    return {"draws": scored.draws} if params.fitness_memory else {}
 
 
 def survivors(params: GAParams, fitness: np.ndarray, reading_driven: np.ndarray) -> np.ndarray:

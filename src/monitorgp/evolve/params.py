@@ -142,6 +142,10 @@ TABLE: tuple[Parameter, ...] = (
     _added_later("resample_interval", (1, 1, 1, 10),
                  "with resampled noise, generations between fresh draws (within a draw the behaviour cache works)",
                  at_least(1), neutral=1),
+    _added_later("fitness_memory", (False, False, False, False),
+                 "with resampled noise, an unchanged survivor's fitness is the mean over every draw it has met "
+                 "(implicit averaging with memory: a lucky draw is found out by the next), not the last draw's",
+                 boolean, neutral=False),
     Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
               stored=1.0),
     Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
@@ -220,6 +224,7 @@ class GAParams:
     test_pairs: int = _field("test_pairs")
     training_noise: Literal["fixed", "resample"] = _field("training_noise")
     resample_interval: int = _field("resample_interval")
+    fitness_memory: bool = _field("fitness_memory")
     replace_weight: float = _field("replace_weight")
     operand_weight: float = _field("operand_weight")
     pointer_weight: float = _field("pointer_weight")

@@ -51,9 +51,15 @@ class Scored(NamedTuple):
     fitness: np.ndarray  # training fitness
     reading_driven: np.ndarray  # share of trials moved by a reading (GAState.reading_driven)
     cells: np.ndarray  # behaviour cell (evolve.archive)
+    draws: np.ndarray  # draws of training noise the fitness averages (GAParams.fitness_memory; else 1)
 
     def rows(self, index) -> Scored:
         return Scored(*(v[index] for v in self))
+
+
+def _draws(state: GAState) -> np.ndarray:
+    """Draws each member's fitness averages (all 1 in a state that keeps no memory)."""
+    return state.draws if state.draws is not None else np.ones(len(state.fitness), dtype=np.int64)
 
 
 class Offspring(NamedTuple):
@@ -167,7 +173,7 @@ class Scorer:
         """Every genome of a population scored on generation ``generation``'s trials."""
         result = self._evaluate(commands, pointers, self.training_trials(generation), self.training_sim)
         return Scored(self.reward(result), (result.measure("pr_distance") > 0).mean(axis=1),
-                      behaviour_cells(result.measures))
+                      behaviour_cells(result.measures), np.ones(len(commands), dtype=np.int64))
 
     def offspring(self, parents: GAState, offspring: Offspring, generation: int) -> Scored:
         """The next population scored, evaluating only what is new.
@@ -182,8 +188,9 @@ class Scorer:
             # meets the same trials, so each behaviour is still evaluated once.
             keys = self._keys_of(offspring.commands, offspring.pointers)
             self._keys = (generation, keys)
-            return self._distinct(offspring.commands, offspring.pointers, keys, generation)
-        last = Scored(parents.fitness, parents.reading_driven, parents.cells)
+            scored = self._distinct(offspring.commands, offspring.pointers, keys, generation)
+            return self._remembered(parents, offspring, scored) if self.params.fitness_memory else scored
+        last = Scored(parents.fitness, parents.reading_driven, parents.cells, _draws(parents))
         scored = last.rows(offspring.sources)
         old_keys = self._population_keys(parents)
         keys = [old_keys[i] for i in offspring.sources.tolist()]
@@ -210,6 +217,18 @@ class Scorer:
             for values, new in zip(scored, computed, strict=True):
                 values[targets] = new[slots]
         self._keys = (generation, keys)
+        return scored
+
+    @staticmethod
+    def _remembered(parents: GAState, offspring: Offspring, scored: Scored) -> Scored:
+        """With fitness memory: an unchanged survivor's fitness on fresh noise is the mean of every
+        draw it has met, so a genome that one lucky draw carried into the elite is found out by the
+        next ones, at no extra evaluation (its new score is needed anyway)."""
+        kept = np.flatnonzero(~offspring.varied)
+        source = offspring.sources[kept]
+        before = _draws(parents)[source]
+        scored.fitness[kept] = (parents.fitness[source] * before + scored.fitness[kept]) / (before + 1)
+        scored.draws[kept] = before + 1
         return scored
 
     def _distinct(self, commands: np.ndarray, pointers: np.ndarray, keys: list[bytes], generation: int) -> Scored:

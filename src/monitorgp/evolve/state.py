@@ -45,6 +45,9 @@ class GAState:
     archive_commands: np.ndarray | None = None
     archive_pointers: np.ndarray | None = None
     archive_fitness: np.ndarray | None = None
+    # (population,) draws of training noise each member's fitness averages: kept only with
+    # GAParams.fitness_memory (None: every fitness is one draw's).
+    draws: np.ndarray | None = None
     # Trials simulated so far: each scoring's genomes × the trials it was scored on, every scoring
     # counted (the cost no machine's speed changes). A checkpoint written before it existed
     # reads back as 0 and counts from there.
@@ -72,8 +75,8 @@ class GAState:
         return Archive(self.archive_commands, self.archive_pointers, self.archive_fitness)
 
     _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers", "reading_driven", "cells",
-               "archive_commands", "archive_pointers", "archive_fitness")
-    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness")
+               "archive_commands", "archive_pointers", "archive_fitness", "draws")
+    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness", "draws")
     #: What checkpoints of removed levers (evolve.params.REMOVED_LEVERS) held: a scalar that must
     #: have its neutral value (shaping never ended), an array that must be absent (no lexicase).
     _REMOVED_SCALARS = {"shaping_ended": False}
