@@ -132,9 +132,13 @@ def _crossover_pairs(rng, commands, takers, changed):
         size = rng.integers(1, length + 1)
         a = rng.integers(0, length - size + 1)
         b = rng.integers(0, length - size + 1)
-        segment = commands[i, a : a + size].copy()
-        commands[i, a : a + size] = commands[j, b : b + size]
-        commands[j, b : b + size] = segment
+        # Element by element: a slice assignment would make numba compile its shape-mismatch
+        # error message (string formatting), which took most of this module's compile time.
+        for k in range(size):
+            for f in range(3):
+                kept = commands[i, a + k, f]
+                commands[i, a + k, f] = commands[j, b + k, f]
+                commands[j, b + k, f] = kept
         changed[i] = True
         changed[j] = True
 
