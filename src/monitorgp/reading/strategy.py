@@ -161,9 +161,10 @@ def _consensus(u: np.ndarray, m: np.ndarray, basis, tolerance: float, intercept:
     return float(b), float(c), float(np.mean(np.abs(m - b - c * x) <= tolerance))
 
 
-def _law_points(readings: Sequence[Reading]) -> tuple[list[Reading], int]:
+def _law_points(readings: Sequence[Reading], sensor_range: float) -> tuple[list[Reading], int]:
     """The readings a movement law is fitted on, and their aim: those followed by free movement,
-    taken facing the goal, or 45° aside of it where most such readings are.
+    taken facing the goal, or 45° aside of it where most such readings that see the obstacle are
+    (a reading beyond the sensor's range carries no distance: a check aside sees nothing).
 
     A reading 45° aside still ranges the obstacle near the goal (at about √2 times the distance),
     and a program that reads there, turns to the goal and moves by the reading reduces
@@ -173,14 +174,16 @@ def _law_points(readings: Sequence[Reading]) -> tuple[list[Reading], int]:
     """
     free = [r for r in readings if not r.hit and not r.stopped and r.moved > 0]
     by_aim = {aim: [r for r in free if r.aim == aim] for aim in (0, 1, -1)}
-    aim = max(by_aim, key=lambda a: (len(by_aim[a]), a == 0))  # facing wins a tie
+    seeing = {aim: sum(r.value < sensor_range for r in points) for aim, points in by_aim.items()}
+    aim = max(by_aim, key=lambda a: (seeing[a], a == 0))  # facing wins a tie
     return by_aim[aim], aim
 
 
-def movement_law(readings: Sequence[Reading], step: float, scaled: bool) -> Label | None:
+def movement_law(readings: Sequence[Reading], step: float, scaled: bool,
+                 sensor_range: float = DEFAULT_PARAMS.sensor_range) -> Label | None:
     """The law of the distance moved after each reading (facing the goal, or 45° aside where
     most are) followed by free movement."""
-    points, aim = _law_points(readings)
+    points, aim = _law_points(readings, sensor_range)
     if len(points) < 2:
         return None
     u = np.floor(np.array([r.value for r in points]) + 1e-9)
@@ -278,7 +281,7 @@ def read_strategy(
             labels.append(Label("check", float(on_sight)))
         elif none_share < MAJORITY:
             several = float(np.mean(counts >= 2))
-            law = movement_law(readings, step, scaled)
+            law = movement_law(readings, step, scaled, params.sensor_range)
             if law is not None and (law.family != "periodic" or several >= 0.5):
                 labels.append(law)
     beside = float(np.mean([_passes_beside(t, half) for t in traces]))
