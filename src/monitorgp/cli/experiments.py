@@ -93,7 +93,8 @@ class GridDisplay:
 def print_summary(console: Console, experiment, cells) -> None:
     from ..studies import summary_rows
 
-    console.print(f"{experiment.name}: the best run of each cell (by training fitness), retested on "
+    picked_by = "reported fitness" if experiment.ga.report_pairs else "training fitness"
+    console.print(f"{experiment.name}: the best run of each cell (by {picked_by}), retested on "
                   f"the cell's {experiment.ga.test_pairs} test pairs; 'nothing' = doing nothing there",
                   markup=False, soft_wrap=True)
     table = Table(box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)

@@ -178,7 +178,7 @@ def _resume(store: Store, experiment_id: int, runs: list[tuple[Cell, int, RunSpe
         if record.finished:
             progress.done += 1
             progress.note_best(cell, record.best_fitness)
-            _note_test(best_test, progress, cell, record.best_fitness, record.test_fitness)
+            _note_test(best_test, progress, cell, record.picking_fitness, record.test_fitness)
             continue
         state = store.checkpoint(record.id)
         store.discard_after(record.id, state.generation if state is not None else -1)
@@ -266,7 +266,7 @@ class _Scheduler:
         self.store.finish_run(slot.run_id, result.rows, state, result.stop_reason,
                               result.best_program, slot.spec.test_seed, result.retest)
         record = self.store.run_by_id(slot.run_id)
-        _note_test(self.best_test, self.progress, slot.cell, record.best_fitness, record.test_fitness)
+        _note_test(self.best_test, self.progress, slot.cell, record.picking_fitness, record.test_fitness)
         self.progress.done += 1
         self.progress.seconds_per_run.append(time.perf_counter() - self.run_started.pop(slot.run_id))
         return True
@@ -279,7 +279,8 @@ class _Scheduler:
 
 def _note_test(best_test: dict[int, tuple[float, float]], progress: Progress, cell: int,
                train: float | None, test: float | None) -> None:
-    """Keep, per cell, the test fitness of the run that is best by training fitness."""
+    """Keep, per cell, the test fitness of the run the cell picks (by ``train``: its picking
+    fitness, experiment.pick_best_run)."""
     if train is None or test is None:
         return
     if cell not in best_test or train > best_test[cell][0]:
