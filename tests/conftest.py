@@ -32,7 +32,26 @@ def runner():
 
 @pytest.fixture(scope="session")
 def atlas_store(tmp_path_factory):
-    """A tiny study with yardsticks and a tiny strategy atlas (tests/tiny_atlas.py), built once."""
-    from tiny_atlas import build_atlas_store
+    """A tiny study with yardsticks and a tiny strategy atlas (tests/tiny_atlas.py), built once.
 
-    return build_atlas_store(tmp_path_factory.mktemp("atlas") / "a.db")
+    Once for the whole run, not once per pytest-xdist worker: the first worker to ask builds it in
+    the directory the workers share, under a file lock, and the others read what it built (the
+    tests only read the store)."""
+    import fcntl
+    import json
+    import os
+
+    from tiny_atlas import SOURCE, build_atlas_store, tiny_design
+
+    base = tmp_path_factory.getbasetemp()
+    # Under xdist each worker's base is a directory of the run's own; alone, the base is the run's.
+    shared = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "atlas-store"
+    shared.mkdir(exist_ok=True)
+    db, done = shared / "a.db", shared / "built.json"
+    with open(shared / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            _, _, source_id, seen = build_atlas_store(db)
+            done.write_text(json.dumps({"source_id": source_id, "seen": seen}))
+    built = json.loads(done.read_text())
+    return db, tiny_design(SOURCE), built["source_id"], [tuple(p) for p in built["seen"]]
