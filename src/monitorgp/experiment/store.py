@@ -259,6 +259,14 @@ class Store:
         ).fetchall()
         return [(row[0], row[1], self._record(row[2:])) for row in rows]
 
+    def finished_runs(self, experiment_id: int) -> dict[int, list[RunRecord]]:
+        """An experiment's finished runs by cell, each cell's in replicate order."""
+        out: dict[int, list[RunRecord]] = {}
+        for cell, _replicate, record in self.experiment_runs(experiment_id):
+            if record.finished:
+                out.setdefault(cell, []).append(record)
+        return out
+
     def save_yardsticks(self, experiment_id: int, cell: int, data: dict[str, Any]) -> None:
         with self.transaction() as conn:
             conn.execute("INSERT OR REPLACE INTO yardsticks (experiment_id, cell, data, created) VALUES (?, ?, ?, ?)",

@@ -132,7 +132,7 @@ def judge_cells(store: Store, experiment_id: int, experiment: Experiment,
     from ..yardsticks import CellYardsticks
 
     sim = to_dict(experiment.sim)
-    every_run = [r for r in store.runs() if r.finished and r.best_program is not None]
+    every_run = [r for r in store.runs() if r.finished]
     tuned: dict[tuple, list] = {}  # (noise, distance) -> every tuned baseline of that condition stored
     for other in store.experiments():
         if other["definition"].get("sim") != sim:
@@ -140,15 +140,12 @@ def judge_cells(store: Store, experiment_id: int, experiment: Experiment,
         for data in store.yardsticks(other["id"]).values():
             y = CellYardsticks.from_dict(data)
             tuned.setdefault((y.noise, tuple(y.distance)), []).extend(y.baselines)
-    runs: dict[int, list] = {}
-    for index, replicate, record in store.experiment_runs(experiment_id):
-        if record.finished and record.best_program is not None:
-            runs.setdefault(index, []).append((replicate, record))
+    runs = store.finished_runs(experiment_id)
     out = []
     for cell in experiment.cells():
         condition = cell.condition
         baselines = tuned.get((condition.noise, condition.distance), [])
-        records = [r for _, r in sorted(runs.get(cell.index, []), key=lambda item: item[0])]
+        records = runs.get(cell.index, [])
         if not baselines or not records:
             continue
         others = [r for r in every_run if _same_cell(r.definition, condition, sim)]

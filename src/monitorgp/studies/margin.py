@@ -142,14 +142,11 @@ def cell_margins(store: Store, experiment_id: int, experiment: Experiment,
     """Per cell with yardsticks and at least one finished run, the shares of its runs (judged on
     ``judging_pairs`` fresh pairs as well, unless 0)."""
     yardsticks = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
-    runs: dict[int, list] = {}
-    for index, replicate, record in store.experiment_runs(experiment_id):
-        if record.finished and record.test_fitness is not None:
-            runs.setdefault(index, []).append((replicate, record))
+    runs = store.finished_runs(experiment_id)
     out = []
     for cell in experiment.cells():
         y = yardsticks.get(cell.index)
-        records = [record for _, record in sorted(runs.get(cell.index, []), key=lambda item: item[0])]
+        records = runs.get(cell.index, [])
         if y is None or not records:
             continue
         best = pick_best_run(records)
