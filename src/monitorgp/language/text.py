@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
@@ -87,14 +86,19 @@ def _parse_command(
     raise ProgramSyntaxError(source, line, f"{_EXPECTED_COMMAND}, got {text!r}")
 
 
-@lru_cache(maxsize=8192)
-def _known_command(content: str, language: Language) -> tuple[int, int, int] | None:
-    """The command a (whitespace-normalised) line holds, or None if it holds none. Cached: the
-    yardsticks assemble tens of thousands of baseline programs made of the same few lines."""
-    try:
-        return _parse_command(content, "", 0, language)
-    except ProgramSyntaxError:
-        return None
+# Per language, the command each raw line that held one parses to. The yardsticks assemble tens of
+# thousands of baseline programs made of the same few lines, and looking a raw line up once per
+# line is what keeps assembling them from costing more than simulating them. Bounded: emptied when
+# full, since it only saves work.
+_KNOWN_LINES: dict[Language, dict[str, tuple[int, int, int]]] = {}
+_KNOWN_LINES_LIMIT = 65536
+
+
+def _known_lines(language: Language) -> dict[str, tuple[int, int, int]]:
+    known = _KNOWN_LINES.get(language)
+    if known is None or len(known) > _KNOWN_LINES_LIMIT:
+        known = _KNOWN_LINES[language] = {}
+    return known
 
 
 def _parse_threshold(text: str, source: str, line: int, language: Language) -> int:
@@ -117,7 +121,12 @@ def parse_program(
     """Assemble program text into a genome (canonical fields). Raises ProgramSyntaxError."""
     commands: list[tuple[int, int, int]] = []
     sections: list[_Section] = []
+    known = _known_lines(language)
     for number, raw_line in enumerate(text.splitlines(), start=1):
+        command = known.get(raw_line)
+        if command is not None:
+            commands.append(command)
+            continue
         content = raw_line.split("#", 1)[0].strip()
         if not content:
             continue
@@ -130,9 +139,9 @@ def parse_program(
             raise ProgramSyntaxError(
                 source, number, f"expected a section header (MAIN:, EVA 0|1|3 HANDLER:), got {content!r}"
             )
-        command = _known_command(content, language)
-        # A line that is no command is parsed again for the error, which names its place.
-        commands.append(command if command is not None else _parse_command(content, source, number, language))
+        command = _parse_command(content, source, number, language)
+        known[raw_line] = command
+        commands.append(command)
     if not commands:
         raise ProgramSyntaxError(source, max(1, len(text.splitlines())), "the program has no commands")
     length = len(commands)
