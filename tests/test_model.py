@@ -430,7 +430,7 @@ def test_the_bayes_comparison_names_the_families_that_beat_the_policy_on_the_sam
 def test_the_model_select_command_writes_its_evidence(tmp_path):
     out = tmp_path / "out"
     args = ["model-select", "--candidate", "obstacle_size=3", "--pairs", "8", "--test-pairs", "10",
-            "--db", str(tmp_path / "m.db"), "--out", str(out), "--workers", "1", "--no-bayes"]
+            "--db", str(tmp_path / "m.db"), "--out", str(out), "--workers", "1", "--no-bayes", "--replicates", "1"]
     done = subprocess.run(command(*args), capture_output=True, text=True, timeout=1200)
     assert done.returncode == 0, done.stderr
     data = json.loads((out / "model_selection.json").read_text())
@@ -440,3 +440,5 @@ def test_the_model_select_command_writes_its_evidence(tmp_path):
     assert "0 cells tuned now, 15 read from" in again.stdout
     bad = subprocess.run(command("model-select", "--candidate", "wings=2"), capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--candidate" in bad.stderr
+    bad = subprocess.run(command(*args[:-1], "0"), capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--replicates" in bad.stderr

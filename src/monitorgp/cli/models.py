@@ -25,6 +25,9 @@ def model_select(
     pairs: int = typer.Option(150, "--pairs", "-n", help="Training pairs each family is tuned on, per cell."),
     test_pairs: int = typer.Option(300, "--test-pairs", help="Test pairs the winners are scored on."),
     seed: int = typer.Option(1993, "--seed", "-s", help="Seed of every cell's training and test pairs."),
+    replicates: int = typer.Option(2, "--replicates",
+                                   help="Draws of every cell's pairs; those after the first are tuned only for the "
+                                        "candidates within one cell of the best count (the contenders)."),
     workers: int | None = WORKERS_OPTION,
     scheduler: str | None = SCHEDULER_OPTION,
     bayes: bool = typer.Option(True, "--bayes/--no-bayes",
@@ -38,6 +41,7 @@ def model_select(
 
     check_positive("--pairs", pairs, MAX_TRAINING_PAIRS)
     check_positive("--test-pairs", test_pairs, MAX_TEST_PAIRS)
+    check_positive("--replicates", replicates, 10)
     if workers is not None:
         check_positive("--workers", workers)
     if out is not None and out.exists() and not out.is_dir():
@@ -57,7 +61,8 @@ def model_select(
     try:
         with open_store(db) as store, progress:
             selection = ms.select(store, executor, chosen, seed, pairs, test_pairs,
-                                  on_cell=lambda done, total: progress.update(task, completed=done, total=total))
+                                  on_cell=lambda done, total: progress.update(task, completed=done, total=total),
+                                  replicates=replicates)
             comparisons = (ms.compare_with_bayes(store, executor, selection.chosen.candidate, seed, pairs, test_pairs)
                            if bayes else [])
     except StoreError as exc:
