@@ -55,14 +55,24 @@ def _hit_value(i, cells_per_step, m):
 
 
 @njit(cache=True)
-def _stop_values(belief, grid, cells_per_step, m):
-    """Expected value of "move k steps, then stop", for every k, exact on the grid belief."""
+def _decay(grid, m):
+    """exp(-r/scale) of every grid distance: computed once per decision, not once per belief."""
+    out = np.empty(grid.shape[0])
+    for i in range(grid.shape[0]):
+        out[i] = math.exp(-grid[i] / m[5])
+    return out
+
+
+@njit(cache=True)
+def _stop_values(belief, grid, cells_per_step, m, decay):
+    """Expected value of "move k steps, then stop", for every k, exact on the grid belief
+    (``decay`` is :func:`_decay` of the grid)."""
     step, move_cost, closeness, scale = m[1], m[2], m[4], m[5]
     g = grid.shape[0]
     e_suffix = np.zeros(g + 1)  # Σ_{i ≥ j} b_i·exp(-r_i/scale)
     p_suffix = np.zeros(g + 1)  # Σ_{i ≥ j} b_i
     for i in range(g - 1, -1, -1):
-        e_suffix[i] = e_suffix[i + 1] + belief[i] * math.exp(-grid[i] / scale)
+        e_suffix[i] = e_suffix[i + 1] + belief[i] * decay[i]
         p_suffix[i] = p_suffix[i + 1] + belief[i]
     hit_prefix = np.zeros(g + 1)
     for i in range(g):
@@ -106,10 +116,20 @@ def _reading_nodes(belief, grid, w, count):
         z[j + 1] = z_lo + (j + 0.5) * width
     weights = np.zeros(count + 1)
     posteriors = np.zeros((count + 1, g))
+    # likelihood()'s arithmetic, with each cell's standard deviation and normaliser computed once
+    # for all nodes rather than once per node: the same numbers, a fraction of the square roots.
+    sd = np.empty(g)
+    norm = np.empty(g)
+    for i in range(lo, hi):
+        sd[i] = math.sqrt(w * grid[i])
+        norm[i] = sd[i] * math.sqrt(2.0 * math.pi)
     for j in range(count + 1):
         total = 0.0
         for i in range(lo, hi):
-            p = belief[i] * likelihood(z[j], grid[i], w)
+            if z[j] <= 0.0:
+                p = belief[i] * _phi(-grid[i] / sd[i])
+            else:
+                p = belief[i] * (math.exp(-0.5 * ((z[j] - grid[i]) / sd[i]) ** 2) / norm[i])
             posteriors[j, i] = p
             total += p
         if total > 0.0:
@@ -246,7 +266,7 @@ def _known_value(r, m):
 
 
 @njit(cache=True)
-def _read_value(belief, grid, cells_per_step, k, m, table, mu_step, log_sd, nodes):
+def _read_value(belief, grid, cells_per_step, k, m, table, mu_step, log_sd, nodes, decay):
     """Value of "move k steps, then read, then go on well", exact for the move."""
     w, move_cost, monitor_cost = m[0], m[2], m[3]
     first = min(grid.shape[0], k * cells_per_step)
@@ -263,16 +283,18 @@ def _read_value(belief, grid, cells_per_step, k, m, table, mu_step, log_sd, node
                 expected += shifted[i] * _known_value(grid[i], m)
     else:
         z, weights, posteriors = _reading_nodes(shifted, grid, w, nodes)
+        # Outside the belief's support every posterior is exactly 0, adding nothing to a sum.
+        lo, hi = _support(shifted)
         for j in range(z.shape[0]):
             if weights[j] <= 0.0:
                 continue
             mean = 0.0
-            for i in range(grid.shape[0]):
+            for i in range(lo, hi):
                 mean += posteriors[j, i] * grid[i]
             var = (grid[1] - grid[0]) ** 2 / 12.0
-            for i in range(grid.shape[0]):
+            for i in range(lo, hi):
                 var += posteriors[j, i] * (grid[i] - mean) ** 2
-            cont = max(_stop_values(posteriors[j], grid, cells_per_step, m).max(),
+            cont = max(_stop_values(posteriors[j], grid, cells_per_step, m, decay).max(),
                        _interp(table, mu_step, log_sd, mean, math.sqrt(var)))
             expected += weights[j] * cont
     return hit + alive * (expected - monitor_cost - move_cost * k)
@@ -282,12 +304,13 @@ def _read_value(belief, grid, cells_per_step, k, m, table, mu_step, log_sd, node
 def decide(belief, grid, cells_per_step, m, candidates, table, mu_step, log_sd, nodes):
     """(k, read?, value): the best "move k, then stop" over every k, or "move k, then read"
     over the ``candidates`` k if one is better."""
-    stops = _stop_values(belief, grid, cells_per_step, m)
+    decay = _decay(grid, m)
+    stops = _stop_values(belief, grid, cells_per_step, m, decay)
     best_k = int(np.argmax(stops))
     best = stops[best_k]
     read = False
     for c in range(candidates.shape[0]):
-        value = _read_value(belief, grid, cells_per_step, candidates[c], m, table, mu_step, log_sd, nodes)
+        value = _read_value(belief, grid, cells_per_step, candidates[c], m, table, mu_step, log_sd, nodes, decay)
         if value > best:
             best, best_k, read = value, candidates[c], True
     return best_k, read, best
@@ -305,7 +328,8 @@ def relaxed_value(belief, grid, cells_per_step, m, nodes):
     known = np.empty(g)
     for i in range(g):
         known[i] = _known_value(grid[i], m)
-    best = _stop_values(belief, grid, cells_per_step, m).max()
+    decay = _decay(grid, m)
+    best = _stop_values(belief, grid, cells_per_step, m, decay).max()
     k_max = g // cells_per_step
     for k in range(k_max + 1):
         first = min(g, k * cells_per_step)
@@ -328,7 +352,7 @@ def relaxed_value(belief, grid, cells_per_step, m, nodes):
                     continue
                 post = posteriors[j]
                 lo, hi = _support(post)
-                stops = _stop_values(post, grid, cells_per_step, m)
+                stops = _stop_values(post, grid, cells_per_step, m, decay)
                 cont = stops.max()
                 for k2 in range(stops.shape[0]):
                     f2 = min(g, k2 * cells_per_step)
