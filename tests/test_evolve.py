@@ -812,3 +812,43 @@ def test_with_fitness_memory_a_survivors_fitness_is_its_mean_over_every_draw_it_
     plain = evolve(CONDITION, 11, replace(params, fitness_memory=False))
     assert plain.state.draws is None
     assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in result.logbook]
+
+
+def test_racing_scores_a_clear_loser_on_the_first_pairs_only_and_the_rest_on_every_pair():
+    params = replace(CALIBRATED, population=60, max_generations=12, training_pairs=24, race_pairs=8,
+                     final_selection_pairs=0)
+    scorer = Scorer(CONDITION, 11, params)
+    head, tail = scorer.race_trials()
+    fixed = scorer.fixed_trials()
+    assert np.array_equal(np.concatenate([head.normals, tail.normals]), fixed.normals)
+    assert np.array_equal(np.concatenate([head.pairs.start_x, tail.pairs.start_x]), fixed.pairs.start_x)
+    from monitorgp.evolve.loop import breed
+
+    state, _ = initial_state(scorer)
+    offspring = breed(params, scorer.sim.language, state, np.random.default_rng(3))
+    commands, pointers = offspring.commands, offspring.pointers
+    cutoff = float(np.sort(state.fitness)[-params.elite_count])
+    mark = scorer.mark()
+    raced = scorer.raced(commands, pointers, cutoff)
+    evaluated, simulated = scorer.since(mark)
+    whole = scorer.training_fitness(commands, pointers, fixed)
+    first = scorer.training_fitness(commands, pointers, head)
+    went_on = np.isclose(raced.fitness, whole, rtol=0, atol=1e-9)
+    stopped = ~went_on
+    assert stopped.any() and went_on.any()
+    assert np.array_equal(raced.fitness[stopped], first[stopped])  # a loser keeps its mean on the first pairs
+    assert (first[stopped] < cutoff).all()  # ... and it was below the elite
+    assert evaluated == len(commands) + went_on.sum()
+    assert simulated == len(commands) * len(head) + went_on.sum() * len(tail) < len(commands) * len(fixed)
+    # Same seed, any thread count, straight or in pieces: the same run; without racing, another
+    # run at a higher cost.
+    result = evolve(CONDITION, 11, params)
+    piece = evolve(CONDITION, 11, params, max_new_generations=5, threads=2)
+    rest = evolve(CONDITION, 11, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=1)
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
+    assert rest.state.trials == result.state.trials
+    plain = evolve(CONDITION, 11, replace(params, race_pairs=0))
+    assert plain.state.trials > result.state.trials
+    for bad in ({"race_pairs": 1}, {"race_pairs": 24}, {"race_pairs": 8, "training_noise": "resample"}):
+        with pytest.raises(ValueError, match="race_pairs"):
+            replace(params, **bad)

@@ -146,6 +146,11 @@ TABLE: tuple[Parameter, ...] = (
                  "with resampled noise, an unchanged survivor's fitness is the mean over every draw it has met "
                  "(implicit averaging with memory: a lucky draw is found out by the next), not the last draw's",
                  boolean, neutral=False),
+    _added_later("race_pairs", (0, 0, 0, 0),
+                 "with fixed noise, racing: a new behaviour is scored first on this many of the training pairs, and "
+                 "on the rest only if its mean there plus two standard errors reaches the elite's worst fitness; a "
+                 "clear loser keeps its mean on the first pairs (0: every new behaviour on every pair)",
+                 at_least(0), neutral=0),
     Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
               stored=1.0),
     Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
@@ -225,6 +230,7 @@ class GAParams:
     training_noise: Literal["fixed", "resample"] = _field("training_noise")
     resample_interval: int = _field("resample_interval")
     fitness_memory: bool = _field("fitness_memory")
+    race_pairs: int = _field("race_pairs")
     replace_weight: float = _field("replace_weight")
     operand_weight: float = _field("operand_weight")
     pointer_weight: float = _field("pointer_weight")
@@ -253,6 +259,9 @@ class GAParams:
         if self.population * self.training_pairs > MAX_POPULATION_TRIALS:
             raise ValueError(f"population × training_pairs must be at most {MAX_POPULATION_TRIALS} "
                              f"(the measures of a generation), got {self.population} × {self.training_pairs}")
+        if self.race_pairs and not (2 <= self.race_pairs < self.training_pairs and self.training_noise == "fixed"):
+            raise ValueError("race_pairs must be 0, or at least 2 and fewer than training_pairs with fixed training "
+                             f"noise, got {self.race_pairs} of {self.training_pairs} ({self.training_noise} noise)")
         if sum(self.mutation_weights) <= 0:
             raise ValueError("mutation weights must not all be zero")
 

@@ -26,6 +26,7 @@ import numpy as np
 from ..language import GenomeBatch, behaviour_keys
 from ..sim import (
     DEFAULT_PARAMS,
+    MEASURE_NAMES,
     TRAIN_STREAM,
     Condition,
     Evaluation,
@@ -57,6 +58,12 @@ class Scored(NamedTuple):
         return Scored(*(v[index] for v in self))
 
 
+def _scored(fitness: np.ndarray, measures: np.ndarray) -> Scored:
+    """What the GA keeps of genomes scored once on one set of trials, from their measures."""
+    return Scored(fitness, (measures[..., MEASURE_NAMES.index("pr_distance")] > 0).mean(axis=1),
+                  behaviour_cells(measures), np.ones(len(fitness), dtype=np.int64))
+
+
 def _draws(state: GAState) -> np.ndarray:
     """Draws each member's fitness averages (all 1 in a state that keeps no memory)."""
     return state.draws if state.draws is not None else np.ones(len(state.fitness), dtype=np.int64)
@@ -84,6 +91,7 @@ class Scorer:
     trials: int = 0  # trials simulated so far: each evaluation's genomes × its trials (the cost no machine changes)
     _fixed: Trials | None = field(default=None, repr=False)
     _drawn: tuple[int, Trials] | None = field(default=None, repr=False)  # (draw, its trials): resampled noise
+    _race: tuple[Trials, Trials] | None = field(default=None, repr=False)  # racing: the first pairs, the rest
     # (generation, behaviour keys of its population): carried from one generation to the next, so
     # only the varied genomes' keys are computed; rebuilt from the state after a resume.
     _keys: tuple[int, list[bytes]] | None = field(default=None, repr=False)
@@ -105,6 +113,15 @@ class Scorer:
             self._drawn = (draw, self.condition.trials(self.seed, self.params.training_pairs, self.sim,
                                                        TRAIN_STREAM, noise_stream=RESAMPLE_BASE + draw))
         return self._drawn[1]
+
+    def race_trials(self) -> tuple[Trials, Trials]:
+        """Racing's two parts of the fixed training trials: the first ``race_pairs``, the rest
+        (the same pairs and readings as :meth:`fixed_trials`, taken in two pieces)."""
+        if self._race is None:
+            first, pairs = self.params.race_pairs, self.params.training_pairs
+            self._race = (self.condition.trials(self.seed, first, self.sim),
+                          self.condition.trials(self.seed, pairs - first, self.sim, first=first))
+        return self._race
 
     def fresh_noise(self, generation: int) -> bool:
         """Whether generation ``generation`` is scored on other noise than the one before it."""
@@ -157,10 +174,16 @@ class Scorer:
         weight, scale = self.params.training_tail_weight, self.params.training_closeness_scale
         if weight == 0 or scale is None:
             return result.fitness
+        return self.trial_rewards(result).mean(axis=1)
+
+    def trial_rewards(self, result: Evaluation) -> np.ndarray:
+        """(genomes, trials): the training fitness of every trial of ``result``."""
+        weight, scale = self.params.training_tail_weight, self.params.training_closeness_scale
+        if weight == 0 or scale is None:
+            return result.measure("fitness")
         distance = result.measure("final_distance")
         shaped = np.maximum(closeness(distance, self.sim.closeness_scale), weight * closeness(distance, scale))
-        return trial_fitness(distance, result.measure("energy"), result.measure("hits"), self.sim,
-                             shaped).mean(axis=1)
+        return trial_fitness(distance, result.measure("energy"), result.measure("hits"), self.sim, shaped)
 
     def training_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> np.ndarray:
         return self.reward(self._evaluate(commands, pointers, trials, self.training_sim))
@@ -172,8 +195,27 @@ class Scorer:
     def population(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> Scored:
         """Every genome of a population scored on generation ``generation``'s trials."""
         result = self._evaluate(commands, pointers, self.training_trials(generation), self.training_sim)
-        return Scored(self.reward(result), (result.measure("pr_distance") > 0).mean(axis=1),
-                      behaviour_cells(result.measures), np.ones(len(commands), dtype=np.int64))
+        return _scored(self.reward(result), result.measures)
+
+    def raced(self, commands: np.ndarray, pointers: np.ndarray, cutoff: float) -> Scored:
+        """New behaviours scored by racing (``race_pairs``): all on the first pairs, and on the rest
+        only those whose mean there plus two standard errors reaches ``cutoff``, the elite's worst
+        fitness. A genome that goes on is scored on every training pair, as without racing; a clear
+        loser keeps its mean on the first pairs, which is enough for the tournaments it loses."""
+        head, tail = self.race_trials()
+        first = self._evaluate(commands, pointers, head, self.training_sim)
+        rewards = self.trial_rewards(first)
+        mean = rewards.mean(axis=1)
+        error = rewards.std(axis=1, ddof=1) / np.sqrt(len(head))
+        scored = _scored(mean, first.measures)
+        go_on = np.flatnonzero(mean + 2.0 * error >= cutoff)
+        if go_on.size:
+            rest = self._evaluate(commands[go_on], pointers[go_on], tail, self.training_sim)
+            whole = _scored(np.concatenate([rewards[go_on], self.trial_rewards(rest)], axis=1).mean(axis=1),
+                            np.concatenate([first.measures[go_on], rest.measures], axis=1))
+            for values, new in zip(scored, whole, strict=True):
+                values[go_on] = new
+        return scored
 
     def offspring(self, parents: GAState, offspring: Offspring, generation: int) -> Scored:
         """The next population scored, evaluating only what is new.
@@ -213,11 +255,17 @@ class Scorer:
         for values, before in zip(scored, last, strict=True):
             values[copies] = before[originals]
         if first:
-            computed = self.population(offspring.commands[first], offspring.pointers[first], generation)
+            computed = (self.raced(offspring.commands[first], offspring.pointers[first], self._elite_cutoff(parents))
+                        if self.params.race_pairs else
+                        self.population(offspring.commands[first], offspring.pointers[first], generation))
             for values, new in zip(scored, computed, strict=True):
                 values[targets] = new[slots]
         self._keys = (generation, keys)
         return scored
+
+    def _elite_cutoff(self, parents: GAState) -> float:
+        """The worst fitness in the last generation's elite: what a new genome must reach to matter."""
+        return float(np.sort(parents.fitness)[-max(1, self.params.elite_count)])
 
     @staticmethod
     def _remembered(parents: GAState, offspring: Offspring, scored: Scored) -> Scored:
