@@ -251,6 +251,10 @@ def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_P
     if distance is None:
         distance = (float(train.pairs.start_distance.min()), float(train.pairs.start_distance.max()))
     grid = family_grid(family, distance, params)
+    if max_commands is not None:
+        # A candidate's text has one command a line besides its section headers, so the longer
+        # ones are left out before they are assembled (most blind starts at long range are).
+        grid = [c for c in grid if c.text.count("\n") - c.text.count(":") <= max_commands]
     genomes = [parse_program(c.text, source=f"{family} baseline", language=params.language) for c in grid]
     if max_commands is not None:
         fits = [i for i, g in enumerate(genomes) if len(g.commands) <= max_commands]
