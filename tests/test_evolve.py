@@ -849,6 +849,8 @@ def test_racing_scores_a_clear_loser_on_the_first_pairs_only_and_the_rest_on_eve
     assert rest.state.trials == result.state.trials
     plain = evolve(CONDITION, 11, replace(params, race_pairs=0))
     assert plain.state.trials > result.state.trials
-    for bad in ({"race_pairs": 1}, {"race_pairs": 24}, {"race_pairs": 8, "training_noise": "resample"}):
-        with pytest.raises(ValueError, match="race_pairs"):
-            replace(params, **bad)
+    with pytest.raises(ValueError, match="race_pairs"):
+        replace(params, race_pairs=1)
+    # On all the training pairs, or under resampled noise, racing does nothing.
+    assert not replace(params, race_pairs=24).racing and not replace(params, training_noise="resample").racing
+    assert evolve(CONDITION, 11, replace(params, race_pairs=24)).state.trials == plain.state.trials

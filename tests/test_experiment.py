@@ -85,13 +85,13 @@ def test_paper_literal_preset_is_the_specified_study():
     assert (ga.stagnation_limit, ga.max_generations, ga.training_pairs, ga.test_pairs) == (120, 1000, 15, 30)
 
 
-def test_paper_preset_is_the_paper_grid_with_the_calibrated_ga():
-    from monitorgp.evolve import CALIBRATED
+def test_paper_preset_is_the_paper_grid_with_the_default_ga():
+    from monitorgp.evolve import CALIBRATED, DEFAULT_GA
 
     paper, literal = load_preset("paper"), load_preset("paper-literal")
     assert (paper.noise_levels, paper.distance_ranges, paper.seeds_per_cell, paper.ga.test_pairs) == (
         literal.noise_levels, literal.distance_ranges, literal.seeds_per_cell, literal.ga.test_pairs)
-    assert paper.ga == CALIBRATED and literal.ga != CALIBRATED
+    assert paper.ga == DEFAULT_GA and literal.ga != DEFAULT_GA
     assert load_preset("calibration").ga == CALIBRATED
 
 

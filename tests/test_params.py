@@ -13,6 +13,7 @@ import pytest
 from monitorgp.config import ConfigError, to_dict
 from monitorgp.evolve import (
     CALIBRATED,
+    DEFAULT_GA,
     GA_SETTINGS,
     REMOVED_LEVERS,
     SETTING_NAMES,
@@ -39,13 +40,15 @@ def test_the_table_has_a_row_for_every_field_and_every_setting_is_its_column():
         assert len(parameter.values) == len(SETTING_NAMES), parameter.name
         for name in SETTING_NAMES:
             assert getattr(GA_SETTINGS[name], parameter.name) == parameter.value(name), (name, parameter.name)
-    assert GAParams() == CALIBRATED == GA_SETTINGS["calibrated"]
+    assert GAParams() == DEFAULT_GA == GA_SETTINGS["raced"]
+    assert CALIBRATED == GA_SETTINGS["calibrated"] != DEFAULT_GA
 
 
 def test_the_named_settings_differ_where_the_docs_say():
     differ = {name: {p.name for p in TABLE if p.value(name) != p.value("calibrated")} for name in SETTING_NAMES}
     assert differ["calibrated"] == set()
     assert differ["resampled"] == {"training_noise", "resample_interval", "final_selection_unseen"}
+    assert differ["raced"] == {"race_pairs", "report_pairs"}
     assert differ["calibrated-v1"] == {"training_pairs", "training_tail_weight", "archive_share"}
     assert {"mutation_rate", "stagnation_limit", "training_pairs", "final_selection_pairs"} <= differ["paper-literal"]
 
@@ -101,11 +104,11 @@ def _experiment_file(tmp_path, ga_line):
 
 
 def test_an_experiment_file_with_a_removed_lever_is_refused_unless_neutral(tmp_path):
-    assert load_experiment(_experiment_file(tmp_path, "islands = 1")).ga == CALIBRATED
+    assert load_experiment(_experiment_file(tmp_path, "islands = 1")).ga == DEFAULT_GA
     with pytest.raises(ConfigError, match=r"e.toml \[ga\]: islands = 4 uses a lever that was removed"):
         load_experiment(_experiment_file(tmp_path, "islands = 4"))
     definition = load_experiment(_experiment_file(tmp_path, "population = 40")).definition()
-    assert experiment_from_definition(definition).ga == replace(CALIBRATED, population=40)
+    assert experiment_from_definition(definition).ga == replace(DEFAULT_GA, population=40)
     definition["ga"]["selection"] = "lexicase"  # a store written by a version that had lexicase
     with pytest.raises(ConfigError, match="stored \\[ga\\]: selection = 'lexicase'"):
         experiment_from_definition(definition)

@@ -10,7 +10,7 @@ import typer
 
 from .. import strategies
 from ..config import ConfigError, build, parse_scalar
-from ..evolve import CALIBRATED, GAParams, build_params
+from ..evolve import DEFAULT_GA, GAParams, build_params
 from ..language import Genome, ProgramSyntaxError, parse_program
 from ..sim import DEFAULT_PARAMS, MODELS, SimParams
 
@@ -125,7 +125,7 @@ def load_toml(path: Path) -> dict:
 
 
 def resolve_parameters(
-    config: Path | None, sets: list[str], ga: GAParams = CALIBRATED, sim: SimParams = DEFAULT_PARAMS
+    config: Path | None, sets: list[str], ga: GAParams = DEFAULT_GA, sim: SimParams = DEFAULT_PARAMS
 ) -> tuple[GAParams, SimParams]:
     """Defaults, then a config file's [ga] and [sim] tables, then ``--set NAME=VALUE``.
 

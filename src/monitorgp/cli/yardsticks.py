@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from ..evolve import CALIBRATED
+from ..evolve import DEFAULT_GA
 from ..sim import TEST_STREAM, Condition
 from .common import (
     DISTANCE_OPTION,
@@ -38,7 +38,7 @@ def baselines(
     as_json: bool = JSON_OPTION,
     model: str = MODEL_OPTION,
     max_commands: int = typer.Option(
-        CALIBRATED.genome_length, "--max-commands",
+        DEFAULT_GA.genome_length, "--max-commands",
         help="Only programs of at most this many commands compete: by default what the default GA's genome "
              "can express, as in the yardsticks."),
     any_length: bool = typer.Option(False, "--any-length", help="Lift the limit: programs of any length compete."),

@@ -24,7 +24,7 @@ from ..language import Genome, Language
 from ..sim import DEFAULT_PARAMS, Condition, SimParams
 from .archive import Archive
 from .operators import crossover, initial_population, mutate, tournament
-from .params import CALIBRATED, GAParams
+from .params import DEFAULT_GA, GAParams
 from .scoring import Offspring, Scored, Scorer
 from .state import GAState, LogRow
 
@@ -197,7 +197,7 @@ class RunResult:
 def evolve(
     condition: Condition,
     seed: int,
-    params: GAParams = CALIBRATED,
+    params: GAParams = DEFAULT_GA,
     sim: SimParams = DEFAULT_PARAMS,
     checkpoint: GAState | None = None,
     on_generation: Callable[[GAState, LogRow], None] | None = None,

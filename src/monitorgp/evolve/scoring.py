@@ -37,7 +37,7 @@ from ..sim import (
     trial_fitness,
 )
 from .archive import behaviour_cells
-from .params import CALIBRATED, GAParams
+from .params import DEFAULT_GA, GAParams
 from .state import GAState
 
 #: Training noise of generation g in "resample" mode comes from noise stream RESAMPLE_BASE + g.
@@ -84,7 +84,7 @@ class Scorer:
 
     condition: Condition
     seed: int
-    params: GAParams = CALIBRATED
+    params: GAParams = DEFAULT_GA
     sim: SimParams = DEFAULT_PARAMS
     threads: int | None = None
     evaluations: int = 0  # genomes evaluated so far, each over the trials it was scored on
@@ -256,7 +256,7 @@ class Scorer:
             values[copies] = before[originals]
         if first:
             computed = (self.raced(offspring.commands[first], offspring.pointers[first], self._elite_cutoff(parents))
-                        if self.params.race_pairs else
+                        if self.params.racing else
                         self.population(offspring.commands[first], offspring.pointers[first], generation))
             for values, new in zip(scored, computed, strict=True):
                 values[targets] = new[slots]

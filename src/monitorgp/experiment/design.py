@@ -10,7 +10,7 @@ An experiment file is TOML::
     seeds = 10                           # runs per cell
     seed = 1993                          # experiment seed: every run seed derives from it
     test_pairs = 30                      # retest pairs per cell
-    ga_settings = "calibrated"           # or "calibrated-v1", "resampled", "paper-literal": the base of the [ga] overrides
+    ga_settings = "raced"                # the default; or "calibrated", "calibrated-v1", "resampled", "paper-literal": the base of the [ga] overrides
     model = "default"                    # or "small-obstacle": the base of the [sim] overrides
 
     [ga]       # any GAParams field (docs/evolution.md); the rest keep the base settings' values
@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError, build, to_dict
-from ..evolve import CALIBRATED, GA_SETTINGS, GAParams, build_params, stored_params
+from ..evolve import DEFAULT_GA, DEFAULT_SETTING, GA_SETTINGS, GAParams, build_params, stored_params
 from ..sim import DEFAULT_PARAMS, MODELS, STORED_BASE, Condition, SimParams
 from .runs import RunSpec
 from .store import Store, StoreError
@@ -68,7 +68,7 @@ class Experiment:
     distance_ranges: tuple[tuple[float, float], ...]
     seeds_per_cell: int = 10
     seed: int = 1993
-    ga: GAParams = CALIBRATED
+    ga: GAParams = DEFAULT_GA
     sim: SimParams = DEFAULT_PARAMS
     description: str = ""
     source: str = field(default="", compare=False)
@@ -222,7 +222,7 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
     sim_values = data.get("sim", {})
     if not isinstance(sim_values, dict):
         raise _fail(source, "[sim] must be a table")
-    settings = section.get("ga_settings", "calibrated")
+    settings = section.get("ga_settings", DEFAULT_SETTING)
     if settings not in GA_SETTINGS:
         raise _fail(f"{where}.ga_settings", f"expected one of {', '.join(map(repr, GA_SETTINGS))}, got {settings!r}")
     ga = build_params(ga_values, f"{source} [ga]", GA_SETTINGS[settings])

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..config import to_dict
-from ..evolve import CALIBRATED, GAParams, GAState, LogRow, RunResult, evolve
+from ..evolve import DEFAULT_GA, GAParams, GAState, LogRow, RunResult, evolve
 from ..language import Genome, format_program
 from ..sim import DEFAULT_PARAMS, TEST_STREAM, Condition, SimParams, outcomes
 from .store import RunRecord, Store
@@ -24,7 +24,7 @@ class RunSpec:
 
     condition: Condition
     seed: int
-    params: GAParams = CALIBRATED
+    params: GAParams = DEFAULT_GA
     sim: SimParams = DEFAULT_PARAMS
     test_seed: int = 0  # the condition's test pairs: the same for every run seed
 
