@@ -55,3 +55,16 @@ def atlas_store(tmp_path_factory):
             done.write_text(json.dumps({"source_id": source_id, "seen": seen}))
     built = json.loads(done.read_text())
     return db, tiny_design(SOURCE), built["source_id"], [tuple(p) for p in built["seen"]]
+
+
+#: Session fixtures that are dear to build: every test using one runs on the same pytest-xdist
+#: worker (``--dist loadgroup``), so each is built once, and no other worker idles waiting for it.
+_SHARED_FIXTURES = {"atlas_store": "atlas", "report_dir": "report"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        for fixture, group in _SHARED_FIXTURES.items():
+            if fixture in getattr(item, "fixturenames", ()):
+                item.add_marker(pytest.mark.xdist_group(group))
+                break
