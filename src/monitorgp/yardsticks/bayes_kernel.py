@@ -186,10 +186,11 @@ def _interp(table, mu_step, log_sd, mu, sd):
 
 
 @njit(cache=True)
-def _gauss_backup(mu, sd, m, table, mu_step, log_sd):
-    """Value of N(mu, sd²): stop after the best k, or move k, read, and continue (from ``table``)."""
+def _gauss_backup(mu, sd, m, table, mu_step, log_sd, stop):
+    """Value of N(mu, sd²): stop after the best k (worth ``stop``, :func:`_gauss_stop`), or move k,
+    read, and continue (from ``table``)."""
     w, step, move_cost, monitor_cost, closeness, hit_penalty = m[0], m[1], m[2], m[3], m[4], m[6]
-    best = _gauss_stop(mu, sd, m)
+    best = stop
     last = -1
     for c in range(_MARGINS.shape[0]):
         k = int(max(0.0, (mu - _MARGINS[c] * sd) / step))
@@ -219,16 +220,19 @@ def _gauss_backup(mu, sd, m, table, mu_step, log_sd):
 def gauss_table(m, mu_step, n_mu, log_sd, iterations, tolerance):
     """Value iteration over the (μ, σ) grid, from the stopping values upwards (values only grow)."""
     n_sd = log_sd.shape[0]
-    table = np.empty((n_mu, n_sd))
+    # The stopping values do not depend on the table: computed once, not once per iteration.
+    stops = np.empty((n_mu, n_sd))
     for i in range(n_mu):
         for j in range(n_sd):
-            table[i, j] = _gauss_stop(i * mu_step, math.exp(log_sd[j]), m)
+            stops[i, j] = _gauss_stop(i * mu_step, math.exp(log_sd[j]), m)
+    table = stops.copy()
     for _ in range(iterations):
         change = 0.0
         new = np.empty_like(table)
         for i in range(n_mu):
             for j in range(n_sd):
-                new[i, j] = max(table[i, j], _gauss_backup(i * mu_step, math.exp(log_sd[j]), m, table, mu_step, log_sd))
+                new[i, j] = max(table[i, j], _gauss_backup(i * mu_step, math.exp(log_sd[j]), m, table, mu_step,
+                                                           log_sd, stops[i, j]))
                 change = max(change, new[i, j] - table[i, j])
         table = new
         if change < tolerance:
