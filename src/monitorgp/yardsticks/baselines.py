@@ -252,13 +252,11 @@ def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_P
         distance = (float(train.pairs.start_distance.min()), float(train.pairs.start_distance.max()))
     grid = family_grid(family, distance, params)
     if max_commands is not None:
-        # A candidate's text has one command a line besides its section headers, so the longer
-        # ones are left out before they are assembled (most blind starts at long range are).
+        # A candidate's text has one command a line besides its section headers (the families
+        # write it so), so the longer ones are left out before they are assembled: most blind
+        # starts at long range are.
         grid = [c for c in grid if c.text.count("\n") - c.text.count(":") <= max_commands]
     genomes = [parse_program(c.text, source=f"{family} baseline", language=params.language) for c in grid]
-    if max_commands is not None:
-        fits = [i for i, g in enumerate(genomes) if len(g.commands) <= max_commands]
-        grid, genomes = [grid[i] for i in fits], [genomes[i] for i in fits]
     if not grid:
         return None
     fitness = mean_fitness(GenomeBatch.from_genomes(genomes), train, params, threads)
