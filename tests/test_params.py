@@ -15,6 +15,7 @@ from monitorgp.evolve import (
     CALIBRATED,
     DEFAULT_GA,
     GA_SETTINGS,
+    RACED,
     REMOVED_LEVERS,
     SETTING_NAMES,
     STORED_BASE,
@@ -40,7 +41,7 @@ def test_the_table_has_a_row_for_every_field_and_every_setting_is_its_column():
         assert len(parameter.values) == len(SETTING_NAMES), parameter.name
         for name in SETTING_NAMES:
             assert getattr(GA_SETTINGS[name], parameter.name) == parameter.value(name), (name, parameter.name)
-    assert GAParams() == DEFAULT_GA == CALIBRATED == GA_SETTINGS["calibrated"] != GA_SETTINGS["raced"]
+    assert GAParams() == DEFAULT_GA == RACED == GA_SETTINGS["raced"] != GA_SETTINGS["calibrated"] == CALIBRATED
 
 
 def test_the_named_settings_differ_where_the_docs_say():

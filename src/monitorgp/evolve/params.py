@@ -6,9 +6,9 @@ stored definition lacking it means. Everything else is read off the table: the f
 (the *calibrated* column), the named settings (:data:`GA_SETTINGS`), validation, the CLI's help
 and the table of docs/evolution.md (:func:`settings_markdown`, checked by a test).
 
-The default is *calibrated*, chosen by experiment (docs/calibration.md) because with the paper's
-settings evolution does not find proportional reduction. *raced* is calibrated with racing over the
-training pairs (a third of the trials, issue 26) and a fitness reported on pairs the search never saw.
+The default is *raced*: *calibrated* (chosen by experiment, docs/calibration.md, because with the
+paper's settings evolution does not find proportional reduction) with racing over the training pairs
+(a third of the trials, issue 26) and a fitness reported on pairs the search never saw.
 """
 
 from __future__ import annotations
@@ -31,13 +31,13 @@ SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "r
 SETTING_MEANINGS = {
     "paper-literal": "the paper's GA exactly (SPEC §6)",
     "calibrated-v1": "the calibrated settings before issue 15's search work",
-    "calibrated": "the default: calibrated by experiment (docs/calibration.md)",
-    "resampled": "the default with training noise drawn afresh every 10 generations and the final pick "
+    "calibrated": "calibrated by experiment (docs/calibration.md); the default until issue 26",
+    "resampled": "calibrated with training noise drawn afresh every 10 generations and the final pick "
                  "made on unseen pairs",
-    "raced": "the default with racing over the training pairs and a reported fitness on unseen pairs: as "
-             "good outside the grid at a third of the trials (docs/calibration.md, issue 26)",
+    "raced": "the default: calibrated with racing over the training pairs and a reported fitness on unseen "
+             "pairs, as good at a third of the trials (docs/calibration.md, issue 26)",
 }
-DEFAULT_SETTING = "calibrated"
+DEFAULT_SETTING = "raced"
 
 # ----------------------------------------------------------------------------- what a value may be
 
