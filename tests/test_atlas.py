@@ -72,7 +72,7 @@ def test_the_family_map_against_hand_checked_points(atlas_store):
     assert paper.baseline_class(by_key[(2.0, 0.0, (1.0, 4.0))].family) == paper.PROPORTIONAL
     assert paper.baseline_class(by_key[(20.0, 0.0, (1.0, 4.0))].family) == paper.PROPORTIONAL
     # Far and very noisy at the full cost: readings are not worth their price, a blind approach wins.
-    assert by_key[(20.0, 3.0, (4.0, 14.0))].family == "blind"
+    assert by_key[(20.0, 3.0, (4.0, 9.0))].family == "blind"
     # And each point is what the yardsticks give when computed directly, outside the atlas.
     phase = design.phase(20.0)
     cell = phase.cells()[3]

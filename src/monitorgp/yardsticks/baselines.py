@@ -33,7 +33,8 @@ Distances are in MOVEs of one step (0.1 by default); thresholds t âˆˆ {0, 0.1, â
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -250,20 +251,40 @@ def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_P
     """
     if distance is None:
         distance = (float(train.pairs.start_distance.min()), float(train.pairs.start_distance.max()))
-    grid = family_grid(family, distance, params)
+    grid = _grid(family, (float(distance[0]), float(distance[1])), params.step_length, params.obstacle_size,
+                 params.goal_spread, max_commands)
+    genomes, batch = _genomes(family, tuple(c.text for c in grid), params.language)
+    if not grid:
+        return None
+    fitness = mean_fitness(batch, train, params, threads)
+    best = int(np.argmax(fitness))  # argmax: ties go to the first in grid order
+    test_fitness = float(evaluate(genomes[best], test, params, threads).fitness[0])
+    return TunedBaseline(family, grid[best].parameters, format_program(genomes[best], params.language),
+                         float(fitness[best]), test_fitness, len(grid))
+
+
+@lru_cache(maxsize=256)
+def _grid(family: str, distance: tuple[float, float], step_length: float, obstacle_size: float, goal_spread: float,
+          max_commands: int | None) -> tuple[Candidate, ...]:
+    """:func:`family_grid`, without the candidates longer than ``max_commands``: a pure function of
+    the model's geometry (not of its costs or noise), kept for the process."""
+    geometry = replace(DEFAULT_PARAMS, step_length=step_length, obstacle_size=obstacle_size, goal_spread=goal_spread)
+    grid = family_grid(family, distance, geometry)
     if max_commands is not None:
         # A candidate's text has one command a line besides its section headers (the families
         # write it so), so the longer ones are left out before they are assembled: most blind
         # starts at long range are.
         grid = [c for c in grid if c.text.count("\n") - c.text.count(":") <= max_commands]
-    genomes = [parse_program(c.text, source=f"{family} baseline", language=params.language) for c in grid]
-    if not grid:
-        return None
-    fitness = mean_fitness(GenomeBatch.from_genomes(genomes), train, params, threads)
-    best = int(np.argmax(fitness))  # argmax: ties go to the first in grid order
-    test_fitness = float(evaluate(genomes[best], test, params, threads).fitness[0])
-    return TunedBaseline(family, grid[best].parameters, format_program(genomes[best], params.language),
-                         float(fitness[best]), test_fitness, len(grid))
+    return tuple(grid)
+
+
+@lru_cache(maxsize=64)
+def _genomes(family: str, texts: tuple[str, ...], language) -> tuple[list, GenomeBatch | None]:
+    """The parsed programs of a grid and their batch, kept for the process: every cell tunes the
+    distance-free families (PR, DPR) on the same few thousand programs, and an atlas tunes each
+    range at several costs, so most grids are parsed once per process, not once per cell."""
+    genomes = [parse_program(text, source=f"{family} baseline", language=language) for text in texts]
+    return genomes, (GenomeBatch.from_genomes(genomes) if genomes else None)
 
 
 def tune_all(train: Trials, test: Trials, params: SimParams = DEFAULT_PARAMS,
