@@ -179,15 +179,17 @@ def test_evolve_json_reports_the_run_and_resumes_finished_runs(capsys, tmp_path)
         assert key in first
     assert first["generations"] == 12 and first["seed"] == 3
     assert first["parameters"]["ga"]["population"] == 40
-    assert first["reported_fitness"] is None and first["trials"] > first["evaluations"] > 0  # nothing reported
+    assert first["trials"] > first["evaluations"] > 0
+    # The default reports the result's fitness on pairs the search never saw, beside train_fitness.
+    assert isinstance(first["reported_fitness"], float) and first["reported_fitness"] != first["train_fitness"]
     status, out, _ = cli(capsys, *args)  # the same arguments: the stored run, not a new one
     assert json.loads(out) == first
-    # With report pairs, the result is also scored on pairs the search never saw, beside train_fitness.
-    status, out, err = cli(capsys, *args[:-1], "--set", "report_pairs=50", "--json")
+    # Without report pairs the search is the same, and nothing is reported.
+    status, out, err = cli(capsys, *args[:-1], "--set", "report_pairs=0", "--json")
     assert status == 0, err
-    reported = json.loads(out)
-    assert reported["best_program"] == first["best_program"] and reported["train_fitness"] == first["train_fitness"]
-    assert isinstance(reported["reported_fitness"], float) and reported["reported_fitness"] != first["train_fitness"]
+    unreported = json.loads(out)
+    assert unreported["best_program"] == first["best_program"] and unreported["train_fitness"] == first["train_fitness"]
+    assert unreported["reported_fitness"] is None
 
 
 def test_evolve_human_output_ends_with_the_program_and_fitness(capsys, tmp_path):
