@@ -12,7 +12,7 @@ import sys
 import typer
 
 from .. import __version__
-from . import analysis, atlas, evolution, experiments, models, programs, yardsticks  # noqa: F401  (register the commands)
+from . import analysis, atlas, evolution, experiments, judge, models, programs, yardsticks  # noqa: F401  (register the commands)
 from .common import UserError, app
 
 __all__ = ["app", "main", "run"]
