@@ -352,6 +352,30 @@ def test_insertion_and_deletion_shift_the_genome_and_its_pointers():
     assert changed.mean() > 0.9 and is_canonical(commands, pointers, 30)
 
 
+def test_duplication_copies_a_command_beside_itself_and_a_zero_weight_changes_no_draw():
+    from monitorgp.evolve.operators import _TAKES_EVA, DUPLICATE, UNIFORM, _forced_eva3, _mutate_at
+
+    genome = np.array([[Op.SETCOURSEGOAL, 0, 0], [Op.MOVE, 0, 0], [Op.MONITOR, 3, 0], [Op.NOP, 0, 0]])
+    rng = np.random.default_rng(4)
+    for position in range(4):  # one duplication at each position of a one-genome batch
+        c, p = genome[None].copy(), np.array([[2, 4, 4]])
+        _mutate_at(rng, c, p, np.array([[0, position]]), np.array([DUPLICATE]), DEFAULT_LANGUAGE.modulus_table(),
+                   UNIFORM.nop_share, _forced_eva3(UNIFORM), _TAKES_EVA)
+        expected = [*genome[: position + 1].tolist(), genome[position].tolist(), *genome[position + 1 :].tolist()][:4]
+        assert c[0].tolist() == expected, position
+        assert p[0].tolist() == [3 if position < 2 else 2, 4, 4]  # pointers after it follow
+    # Repeated duplication of a MOVE grows a blind approach step by step, and genomes stay legal.
+    commands, pointers = initial_population(rng, 300, 30, DEFAULT_LANGUAGE)
+    changed = mutate(rng, commands, pointers, 0.1, (0, 0, 0, 0, 0, 0, 1))
+    assert changed.mean() > 0.9 and is_canonical(commands, pointers, 30)
+    # With duplicate_weight 0 the mutations are those of the six kinds before it: the same draws.
+    a, b = initial_population(np.random.default_rng(5), 50, 30, DEFAULT_LANGUAGE)
+    a2, b2 = a.copy(), b.copy()
+    mutate(np.random.default_rng(6), a, b, 0.2, (1, 1, 1, 1, 1, 1))
+    mutate(np.random.default_rng(6), a2, b2, 0.2, (1, 1, 1, 1, 1, 1, 0))
+    assert np.array_equal(a, a2) and np.array_equal(b, b2)
+
+
 def test_training_fitness_can_be_shaped_but_retests_use_the_model():
     from monitorgp.experiment import RunSpec, retest
 

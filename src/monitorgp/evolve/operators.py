@@ -16,8 +16,8 @@ from numba import njit
 
 from ..language import DEFAULT_LANGUAGE, OPCODE_COUNT, Language, Op
 
-MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete")
-REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE = range(len(MUTATION_KINDS))
+MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete", "duplicate")
+REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE, DUPLICATE = range(len(MUTATION_KINDS))
 
 
 @dataclass(frozen=True)
@@ -159,8 +159,9 @@ def mutate(
     its range; a command without operands is replaced instead); move one handler pointer by one
     (wrapping in 0..L); raise or lower its opcode by one, keeping its operands where they fit;
     insert a random command before it (the rest shifts right, the last command falls off, handler
-    pointers after it follow); delete it (the rest shifts left, a NOP fills the end). Weights of
-    kinds beyond those given are 0.
+    pointers after it follow); delete it (the rest shifts left, a NOP fills the end); duplicate it
+    (a copy enters before it, shifting as an insertion does). Weights of kinds beyond those given
+    are 0 (a kind of weight 0 changes no draw: the choice of kind reads the same uniforms).
     """
     n, length, _ = commands.shape
     hit = rng.random((n, length)) < rate
@@ -214,6 +215,8 @@ def _mutate_at(rng, commands, pointers, where, kinds, moduli, nop_share, forced_
             insert_command(commands[i], pointers[i], j, op, a, b)
         elif kind == DELETE:
             delete_command(commands[i], pointers[i], j)
+        elif kind == DUPLICATE:
+            insert_command(commands[i], pointers[i], j, commands[i, j, 0], commands[i, j, 1], commands[i, j, 2])
 
 
 @njit(cache=True)

@@ -168,6 +168,9 @@ TABLE: tuple[Parameter, ...] = (
               at_least(0), stored=0.0),
     Parameter("delete_weight", (0.0, 1.0, 1.0, 1.0, 1.0),
               "weight of linear-GP deletion: a command is removed and a NOP appended", at_least(0), stored=0.0),
+    _added_later("duplicate_weight", (0.0, 0.0, 0.0, 0.0, 0.0),
+                 "weight of duplication: a copy of the command enters beside it, the ones after shift (the last "
+                 "falls off); a run of MOVEs, a blind approach, grows a step at a time", at_least(0), neutral=0.0),
     Parameter("initial_nop_share", (1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11), "probability of NOP in a random command",
               PROBABILITY, stored=1 / 11),
     Parameter("eva3_share", (0.25, 0.5, 0.5, 0.5, 0.5),
@@ -241,6 +244,7 @@ class GAParams:
     opcode_weight: float = _field("opcode_weight")
     insert_weight: float = _field("insert_weight")
     delete_weight: float = _field("delete_weight")
+    duplicate_weight: float = _field("duplicate_weight")
     initial_nop_share: float = _field("initial_nop_share")
     eva3_share: float = _field("eva3_share")
     training_closeness_scale: float | None = _field("training_closeness_scale")
@@ -287,7 +291,7 @@ class GAParams:
     def mutation_weights(self) -> tuple[float, ...]:
         """Weights of the mutation kinds, in the order of evolve.operators.MUTATION_KINDS."""
         return (self.replace_weight, self.operand_weight, self.pointer_weight, self.opcode_weight,
-                self.insert_weight, self.delete_weight)
+                self.insert_weight, self.delete_weight, self.duplicate_weight)
 
     @property
     def racing(self) -> bool:
