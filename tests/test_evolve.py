@@ -396,7 +396,7 @@ def test_paper_literal_settings_are_spec_section_6():
 
     assert (P.population, P.mutation_rate, P.crossover_rate, P.elite_fraction, P.tournament_size) == (800, 1 / 500, 0.1, 0.1, 2)
     assert (P.stagnation_limit, P.max_generations, P.training_pairs, P.training_noise) == (120, 1000, 15, "fixed")
-    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0)
+    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
     assert (P.eva3_share, P.training_closeness_scale, P.max_mutation_rate, P.max_crossover_rate) == (0.25, None, 1 / 30, 0.5)
     assert P.reading_niche_fraction == 0
 
