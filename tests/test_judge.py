@@ -98,6 +98,12 @@ def test_the_judge_command_prints_the_cells_and_the_verdict(atlas_store, tmp_pat
     assert text.returncode == 0, text.stderr
     assert "picked run >= 95%" in text.stdout and "w=0, d=1-4" in text.stdout
     assert db.read_bytes() == before  # judging writes nothing
+    import inspect
+
+    from monitorgp.cli.judge import judge
+    from monitorgp.studies import JUDGING_PAIRS
+
+    assert inspect.signature(judge).parameters["pairs"].default.default == JUDGING_PAIRS
     for args, expected in ((["--db", str(tmp_path / "none.db")], "none.db"),
                            (["--db", str(db), "--pairs", "0"], "--pairs: expected a positive integer"),
                            (["--db", str(db), "--experiment", "nope"], "no experiment named 'nope'")):

@@ -10,6 +10,9 @@ import typer
 from .common import MAX_TEST_PAIRS, UserError, app, check_positive
 from .store import DEFAULT_DB, open_store
 
+# studies.JUDGING_PAIRS, written out so that the command line does not import the studies to start
+# (tests/test_judge.py checks that they agree).
+
 
 @app.command()
 def judge(

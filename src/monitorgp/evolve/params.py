@@ -3,7 +3,7 @@
 :data:`TABLE` has one row per parameter: what it means, what values it may take, its value in
 each named setting (``--ga-settings``, ``ga_settings`` in experiment files), and the value that a
 stored definition lacking it means. Everything else is read off the table: the fields' defaults
-(the *calibrated* column), the named settings (:data:`GA_SETTINGS`), validation, the CLI's help
+(the *raced* column, :data:`DEFAULT_SETTING`), the named settings (:data:`GA_SETTINGS`), validation, the CLI's help
 and the table of docs/evolution.md (:func:`settings_markdown`, checked by a test).
 
 The default is *raced*: *calibrated* (chosen by experiment, docs/calibration.md, because with the
