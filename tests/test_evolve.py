@@ -473,6 +473,51 @@ def test_unseen_final_selection_scores_the_elite_only_on_pairs_the_search_never_
 
 
 
+def test_final_selection_by_successive_halving_keeps_the_better_half_on_ever_more_unseen_pairs():
+    from monitorgp.evolve import CALIBRATED
+
+    params = replace(CALIBRATED, population=60, max_generations=15, training_pairs=15, final_selection_pairs=40,
+                     final_selection_unseen=True, final_selection_rounds=3, report_pairs=50)
+    plain = evolve(CONDITION, 4, replace(params, final_selection_pairs=0, report_pairs=0))
+    chosen = evolve(CONDITION, 4, params)
+    assert [r.deterministic() for r in chosen.logbook] == [r.deterministic() for r in plain.logbook]
+    scorer = Scorer(CONDITION, 4, params)
+    sim = scorer.sim
+    # The candidates by hand: the best so far, then the elite; one per behaviour, the first.
+    top = np.argsort(-plain.state.fitness, kind="stable")[: params.elite_count]
+    genomes = [plain.best_genome] + [Genome(plain.state.commands[i], plain.state.pointers[i]) for i in top]
+    distinct, seen = [], set()
+    for genome in genomes:
+        key = behaviour_keys(GenomeBatch.uniform(genome.commands[None], genome.pointers[None]), sim.language)[0]
+        if key not in seen:
+            seen.add(key)
+            distinct.append(genome)
+    assert 2 < len(distinct) < len(genomes)  # some clones, and enough candidates for three rounds
+    # Rounds on 40, 80 and 160 further pairs after the training pairs, each on the better half.
+    blocks = [CONDITION.trials(4, 40, first=15), CONDITION.trials(4, 80, first=55), CONDITION.trials(4, 160, first=135)]
+    alive, totals, counts, spent = list(range(len(distinct))), np.zeros(len(distinct)), np.zeros(len(distinct)), 0
+    for r, block in enumerate(blocks):
+        if r:
+            means = totals / np.maximum(counts, 1)
+            alive = sorted(sorted(alive, key=lambda i: -means[i])[: (len(alive) + 1) // 2])
+        for i in alive:
+            totals[i] += evaluate(distinct[i], block, sim).fitness[0] * len(block)
+            counts[i] += len(block)
+            spent += len(block)
+    winner = max(alive, key=lambda i: (totals[i] / counts[i], -i))
+    assert chosen.best_genome == distinct[winner]
+    # its score is its mean over the 280 pairs it met, one stretch of the training stream
+    assert chosen.best_fitness == pytest.approx(evaluate(chosen.best_genome, CONDITION.trials(4, 280, first=15),
+                                                         sim).fitness[0])
+    assert chosen.state.trials == plain.state.trials + spent + 50  # every scoring counted, the report's too
+    # the reported fitness's pairs come after every pair the selection could use
+    report = scorer.report_trials()
+    assert np.array_equal(report.pairs.start_x, CONDITION.trials(4, 15 + 280 + 50).pairs.start_x[295:])
+    again = evolve(CONDITION, 4, params, checkpoint=GAState.from_bytes(chosen.state.to_bytes()))
+    assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness
+    assert again.state.trials == chosen.state.trials  # a finished run resumed does not choose again
+
+
 def test_reading_niche_keeps_the_best_reading_driven_genomes_beside_the_elite():
     from monitorgp.evolve import CALIBRATED
 

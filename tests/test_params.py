@@ -72,7 +72,7 @@ STORED_BEFORE = {
     "replace_weight": 1.0, "operand_weight": 1.0, "pointer_weight": 1.0, "opcode_weight": 0.0,
     "insert_weight": 0.0, "delete_weight": 0.0, "duplicate_weight": 0.0, "initial_nop_share": 1 / 11,
     "eva3_share": 0.25,
-    "training_closeness_scale": None, "training_tail_weight": 0.0, "final_selection_pairs": 0,
+    "training_closeness_scale": None, "training_tail_weight": 0.0, "final_selection_pairs": 0, "final_selection_rounds": 1,
     "final_selection_unseen": False, "report_pairs": 0, "archive_share": 0.0,
 }
 
@@ -159,7 +159,8 @@ def test_the_help_reads_its_values_from_the_table():
 @pytest.mark.parametrize("bad", [dict(population=1), dict(mutation_rate=float("nan")), dict(rate_growth=0),
                                  dict(archive_share=1.5), dict(eva3_share=0.2), dict(resample_interval=0),
                                  dict(final_selection_unseen=1), dict(training_noise="sometimes"),
-                                 dict(genome_length=0), dict(replace_weight=-1.0)])
+                                 dict(genome_length=0), dict(replace_weight=-1.0), dict(final_selection_rounds=0),
+                                 dict(final_selection_rounds=11)])
 def test_each_bad_value_is_refused_in_one_line_naming_its_field(bad):
     (name,) = bad
     with pytest.raises(ValueError) as refused:

@@ -240,8 +240,11 @@ def reported(scorer: Scorer, state: GAState) -> GAState:
 
     The result was chosen as the best of many on the pairs it was scored on, so its score there
     flatters it (the winner's curse); a fresh score does not, and a cell that picks its best run by
-    it cannot be won by a lucky fit. Deterministic and idempotent.
+    it cannot be won by a lucky fit. Deterministic; a state already reported is returned as it
+    is, so a finished run resumed spends (and counts) nothing more.
     """
+    if state.reported_fitness is not None:
+        return state
     mark = scorer.mark()
     score = scorer.model_fitness(state.best_commands[None], state.best_pointers[None], scorer.report_trials())
     evaluated, simulated = scorer.since(mark)
@@ -259,16 +262,53 @@ def final_selection(scorer: Scorer, state: GAState) -> GAState:
     with ``final_selection_unseen``, fresh ones only), and the best there, with that score, is the
     run's result. The score is the model's fitness, not the shaped training reward
     (``training_closeness_scale``): shaping helps the search find a way to the goal, but the
-    result is judged, as in the retest, by the fitness of SPEC §5.
-    Deterministic and idempotent.
+    result is judged, as in the retest, by the fitness of SPEC §5. With ``final_selection_rounds``
+    above 1 the choice is made by successive halving (:func:`successive_halving`).
+    Deterministic; a state already selected is returned as it is.
     """
+    if state.selected:
+        return state
     mark = scorer.mark()
     top = np.argsort(-state.fitness, kind="stable")[: max(1, scorer.params.elite_count)]
     commands = np.concatenate([state.best_commands[None], state.commands[top]])
     pointers = np.concatenate([state.best_pointers[None], state.pointers[top]])
-    scores = scorer.model_fitness(commands, pointers, scorer.selection_trials())
-    best = int(np.argmax(scores))
+    if scorer.params.final_selection_rounds == 1:
+        scores = scorer.model_fitness(commands, pointers, scorer.selection_trials())
+        best = int(np.argmax(scores))
+        score = float(scores[best])
+    else:
+        best, score = successive_halving(scorer, commands, pointers)
     evaluated, simulated = scorer.since(mark)
     return replace(state, best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
-                   best_fitness=float(scores[best]), evaluations=state.evaluations + evaluated,
-                   trials=state.trials + simulated)
+                   best_fitness=score, evaluations=state.evaluations + evaluated,
+                   trials=state.trials + simulated, selected=True)
+
+
+def successive_halving(scorer: Scorer, commands: np.ndarray, pointers: np.ndarray) -> tuple[int, float]:
+    """(index, mean model fitness over every pair it met) of the final selection's choice among
+    the candidates, by ``final_selection_rounds`` rounds of successive halving.
+
+    The elite's members are often a few points apart, closer than the standard error of a few
+    hundred pairs: one round picks among them partly by luck. Here each round scores the
+    candidates still in on twice as many further pairs as the round before
+    (Scorer.selection_trials) and keeps the better half by their mean over all their pairs; the
+    last round's best is the choice. Genomes that behave alike are one candidate (the first of
+    them), so a clone does not take a place in the next round. Ties keep the earlier candidate.
+    """
+    first_of: dict[bytes, int] = {}
+    for i, key in enumerate(scorer.keys_of(commands, pointers)):
+        first_of.setdefault(key, i)
+    alive = np.array(sorted(first_of.values()))
+    totals = np.zeros(len(commands))
+    counts = np.zeros(len(commands))
+    for round_ in range(scorer.params.final_selection_rounds):
+        if round_ > 0:
+            if len(alive) == 1:
+                break
+            means = totals[alive] / counts[alive]
+            alive = np.sort(alive[np.argsort(-means, kind="stable")[: (len(alive) + 1) // 2]])
+        trials = scorer.selection_trials(round_)
+        totals[alive] += scorer.model_fitness(commands[alive], pointers[alive], trials) * len(trials)
+        counts[alive] += len(trials)
+    best = int(alive[int(np.argmax(totals[alive] / counts[alive]))])
+    return best, float(totals[best] / counts[best])

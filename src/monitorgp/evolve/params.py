@@ -186,6 +186,11 @@ TABLE: tuple[Parameter, ...] = (
     Parameter("final_selection_pairs", (0, 300, 300, 300, 300),
               "at the end, the run's result is the best of its final elite on this many pairs of its training "
               "stream, by the model's fitness (0: the best by training fitness)", at_least(0, MAX_PAIRS), stored=0),
+    _added_later("final_selection_rounds", (1, 1, 1, 1, 1),
+                 "rounds of the final selection, successive halving: round r scores the candidates still in on "
+                 "final_selection_pairs · 2^r further pairs and keeps the better half by their mean over every pair "
+                 "so far, so the last few are told apart on thousands of pairs for little more than the first "
+                 "round's cost (1: one round, the best on final_selection_pairs)", at_least(1, 12), neutral=1),
     _added_later("final_selection_unseen", (False, False, False, True, False),
                  "whether those pairs are all unseen by the search, so that the result's score is an honest "
                  "estimate (false: they begin with the training pairs)", boolean, neutral=False),
@@ -250,6 +255,7 @@ class GAParams:
     training_closeness_scale: float | None = _field("training_closeness_scale")
     training_tail_weight: float = _field("training_tail_weight")
     final_selection_pairs: int = _field("final_selection_pairs")
+    final_selection_rounds: int = _field("final_selection_rounds")
     final_selection_unseen: bool = _field("final_selection_unseen")
     report_pairs: int = _field("report_pairs")
     archive_share: float = _field("archive_share")
@@ -267,6 +273,10 @@ class GAParams:
         if self.population * self.training_pairs > MAX_POPULATION_TRIALS:
             raise ValueError(f"population × training_pairs must be at most {MAX_POPULATION_TRIALS} "
                              f"(the measures of a generation), got {self.population} × {self.training_pairs}")
+        if self.final_selection_pairs * 2 ** (self.final_selection_rounds - 1) > MAX_PAIRS:
+            raise ValueError(f"final_selection_rounds must be few enough to keep the last round (final_selection_pairs × "
+                             f"2^(rounds − 1)) at most {MAX_PAIRS} pairs, got {self.final_selection_pairs} × "
+                             f"2^{self.final_selection_rounds - 1}")
         if sum(self.mutation_weights) <= 0:
             raise ValueError("mutation weights must not all be zero")
 
@@ -274,7 +284,9 @@ class GAParams:
         """Refuse (ValueError) a run whose trial sets would not fit the evaluator's noise-table
         limit under ``sim``'s step budget."""
         for name in ("training_pairs", "test_pairs", "final_selection_pairs", "report_pairs"):
-            count = getattr(self, name)
+            # the final selection's largest block is its last round's
+            count = self.final_selection_pairs * 2 ** (self.final_selection_rounds - 1) \
+                if name == "final_selection_pairs" else getattr(self, name)
             if count:
                 try:
                     check_table_size(count, sim.step_budget)
@@ -292,6 +304,12 @@ class GAParams:
         """Weights of the mutation kinds, in the order of evolve.operators.MUTATION_KINDS."""
         return (self.replace_weight, self.operand_weight, self.pointer_weight, self.opcode_weight,
                 self.insert_weight, self.delete_weight, self.duplicate_weight)
+
+    @property
+    def selection_span(self) -> int:
+        """Pairs of the training stream after the training pairs that the final selection may use:
+        the reported fitness's pairs come after them (evolve.scoring)."""
+        return self.final_selection_pairs * (2**self.final_selection_rounds - 1)
 
     @property
     def racing(self) -> bool:

@@ -127,20 +127,30 @@ class Scorer:
         """Whether generation ``generation`` is scored on other noise than the one before it."""
         return self.params.training_noise == "resample" and generation % self.params.resample_interval == 0
 
-    def selection_trials(self) -> Trials:
-        """The final selection's pairs of the training stream: after the training pairs if they
-        must be unseen, else beginning with them."""
+    def selection_trials(self, round_: int = 0) -> Trials:
+        """The final selection's pairs of the training stream in round ``round_``.
+
+        Round 0: after the training pairs if they must be unseen, else beginning with them.
+        Round r > 0 (successive halving): the next final_selection_pairs · 2^r pairs after
+        round r − 1's, so no pair is scored twice and all lie within GAParams.selection_span of
+        the training pairs' end (the reported fitness's pairs begin after it).
+        """
         p = self.params
-        if p.final_selection_unseen:
-            return self.condition.trials(self.seed, p.final_selection_pairs, self.sim, first=p.training_pairs)
-        return self.condition.trials(self.seed, max(p.final_selection_pairs, p.training_pairs), self.sim)
+        base = p.training_pairs if p.final_selection_unseen else 0
+        first_round = p.final_selection_pairs if p.final_selection_unseen else max(p.final_selection_pairs,
+                                                                                    p.training_pairs)
+        if round_ == 0:
+            return self.condition.trials(self.seed, first_round, self.sim, first=base)
+        block = p.final_selection_pairs * 2**round_
+        first = base + first_round + p.final_selection_pairs * (2**round_ - 2)
+        return self.condition.trials(self.seed, block, self.sim, first=first)
 
     def report_trials(self) -> Trials:
         """The reported fitness's pairs: of the training stream, after the training pairs and the
         final selection's, so that neither the search nor the final choice saw them."""
         p = self.params
         return self.condition.trials(self.seed, p.report_pairs, self.sim,
-                                     first=p.training_pairs + p.final_selection_pairs)
+                                     first=p.training_pairs + p.selection_span)
 
     # ------------------------------------------------------------------------- accounting
 
@@ -228,7 +238,7 @@ class Scorer:
         if self.fresh_noise(generation):
             # Nothing scored before counts on new noise; but within the generation every genome
             # meets the same trials, so each behaviour is still evaluated once.
-            keys = self._keys_of(offspring.commands, offspring.pointers)
+            keys = self.keys_of(offspring.commands, offspring.pointers)
             self._keys = (generation, keys)
             scored = self._distinct(offspring.commands, offspring.pointers, keys, generation)
             return self._remembered(parents, offspring, scored) if self.params.fitness_memory else scored
@@ -237,7 +247,7 @@ class Scorer:
         old_keys = self._population_keys(parents)
         keys = [old_keys[i] for i in offspring.sources.tolist()]
         varied = np.flatnonzero(offspring.varied).tolist()
-        new_keys = self._keys_of(offspring.commands[varied], offspring.pointers[varied])
+        new_keys = self.keys_of(offspring.commands[varied], offspring.pointers[varied])
         known = {key: i for i, key in enumerate(old_keys)}
         copies, originals, first, targets, slots = [], [], [], [], []
         fresh: dict[bytes, int] = {}  # new behaviour -> its place in `first`
@@ -293,10 +303,10 @@ class Scorer:
 
     def _population_keys(self, state: GAState) -> list[bytes]:
         if self._keys is None or self._keys[0] != state.generation:
-            self._keys = (state.generation, self._keys_of(state.commands, state.pointers))
+            self._keys = (state.generation, self.keys_of(state.commands, state.pointers))
         return self._keys[1]
 
-    def _keys_of(self, commands: np.ndarray, pointers: np.ndarray) -> list[bytes]:
+    def keys_of(self, commands: np.ndarray, pointers: np.ndarray) -> list[bytes]:
         """Keys equal exactly for genomes that run the same commands (language.behaviour_keys)."""
         return behaviour_keys(GenomeBatch.uniform(commands, pointers), self.sim.language)
 

@@ -55,6 +55,9 @@ class GAState:
     # The run's result scored on pairs the search never saw (GAParams.report_pairs): an honest
     # estimate of its fitness, by which a cell picks its best run. None: not measured.
     reported_fitness: float | None = None
+    # Whether the final selection (GAParams.final_selection_pairs) has chosen the result: a
+    # finished run resumed from its state does not choose again.
+    selected: bool = False
 
     def __post_init__(self) -> None:
         if self.reading_driven is None:
