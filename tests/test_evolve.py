@@ -516,6 +516,11 @@ def test_final_selection_by_successive_halving_keeps_the_better_half_on_ever_mor
     again = evolve(CONDITION, 4, params, checkpoint=GAState.from_bytes(chosen.state.to_bytes()))
     assert again.best_genome == chosen.best_genome and again.best_fitness == chosen.best_fitness
     assert again.state.trials == chosen.state.trials  # a finished run resumed does not choose again
+    # any thread count, straight or in pieces: the same choice at the same cost
+    piece = evolve(CONDITION, 4, params, max_new_generations=6, threads=2)
+    rest = evolve(CONDITION, 4, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=1)
+    assert (rest.best_genome, rest.best_fitness, rest.state.trials, rest.state.reported_fitness) == (
+        chosen.best_genome, chosen.best_fitness, chosen.state.trials, chosen.state.reported_fitness)
 
 
 def test_reading_niche_keeps_the_best_reading_driven_genomes_beside_the_elite():
