@@ -41,6 +41,10 @@ def test_the_full_atlas_meets_the_issue_s_grid():
     assert {2.0, 10.0, 20.0} <= set(FULL.monitor_costs)
     assert len(FULL.evolution_noise) >= 5 and len(FULL.evolution_distances) >= 5 and FULL.evolution_seeds >= 3
     assert FULL.sim.monitor_cost == 20.0  # the evolution subgrid runs at the model's (paper's) cost
+    from monitorgp.evolve import DEFAULT_GA
+    from monitorgp.experiment import load_preset
+
+    assert FULL.ga == DEFAULT_GA == load_preset("paper").ga  # and evolves with the study's GA
     # Adjacent, equally wide, covering the span.
     ranges = narrow_ranges(1.0, 20.0, 10)
     assert all(a[1] == b[0] for a, b in zip(ranges, ranges[1:], strict=False))

@@ -16,6 +16,7 @@ from monitorgp.evolve import (
     DEFAULT_GA,
     GA_SETTINGS,
     RACED,
+    RACED_DUP,
     REMOVED_LEVERS,
     SETTING_NAMES,
     STORED_BASE,
@@ -41,7 +42,8 @@ def test_the_table_has_a_row_for_every_field_and_every_setting_is_its_column():
         assert len(parameter.values) == len(SETTING_NAMES), parameter.name
         for name in SETTING_NAMES:
             assert getattr(GA_SETTINGS[name], parameter.name) == parameter.value(name), (name, parameter.name)
-    assert GAParams() == DEFAULT_GA == RACED == GA_SETTINGS["raced"] != GA_SETTINGS["calibrated"] == CALIBRATED
+    assert GAParams() == DEFAULT_GA == RACED_DUP == GA_SETTINGS["raced-dup"] != GA_SETTINGS["raced"] == RACED
+    assert RACED != GA_SETTINGS["calibrated"] == CALIBRATED
 
 
 def test_the_named_settings_differ_where_the_docs_say():
@@ -49,6 +51,7 @@ def test_the_named_settings_differ_where_the_docs_say():
     assert differ["calibrated"] == set()
     assert differ["resampled"] == {"training_noise", "resample_interval", "final_selection_unseen"}
     assert differ["raced"] == {"race_pairs", "report_pairs"}
+    assert differ["raced-dup"] == {"race_pairs", "report_pairs", "duplicate_weight"}
     assert differ["calibrated-v1"] == {"training_pairs", "training_tail_weight", "archive_share"}
     assert {"mutation_rate", "stagnation_limit", "training_pairs", "final_selection_pairs"} <= differ["paper-literal"]
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..evolve import CALIBRATED, PAPER_LITERAL, GAParams
+from ..evolve import DEFAULT_GA, PAPER_LITERAL, GAParams
 from ..experiment import Experiment, experiment_from_definition, load_preset
 from ..sim import DEFAULT_PARAMS, SimParams
 
@@ -47,7 +47,7 @@ class AtlasDesign:
     evolution_noise: tuple[int, ...]
     evolution_distances: tuple[int, ...]
     evolution_seeds: int
-    ga: GAParams = CALIBRATED
+    ga: GAParams = DEFAULT_GA  # the evolution subgrid: the default GA, as the paper preset
     sim: SimParams = DEFAULT_PARAMS  # the model; its monitor_cost is the evolution subgrid's
     seed: int = 1993
     # Pairs the yardsticks of a point are tuned on and (simulated) bounded with; fewer for --quick.

@@ -3,12 +3,14 @@
 :data:`TABLE` has one row per parameter: what it means, what values it may take, its value in
 each named setting (``--ga-settings``, ``ga_settings`` in experiment files), and the value that a
 stored definition lacking it means. Everything else is read off the table: the fields' defaults
-(the *raced* column, :data:`DEFAULT_SETTING`), the named settings (:data:`GA_SETTINGS`), validation, the CLI's help
-and the table of docs/evolution.md (:func:`settings_markdown`, checked by a test).
+(the *raced-dup* column, :data:`DEFAULT_SETTING`), the named settings (:data:`GA_SETTINGS`),
+validation, the CLI's help and the table of docs/evolution.md (:func:`settings_markdown`, checked
+by a test).
 
-The default is *raced*: *calibrated* (chosen by experiment, docs/calibration.md, because with the
-paper's settings evolution does not find proportional reduction) with racing over the training pairs
-(a third of the trials, issue 26) and a fitness reported on pairs the search never saw.
+The default is *raced-dup*: *calibrated* (chosen by experiment, docs/calibration.md, because with
+the paper's settings evolution does not find proportional reduction) with racing over the training
+pairs (a third of the trials, issue 26), a fitness reported on pairs the search never saw, and a
+mutation that duplicates a command (a blind approach grows a step at a time).
 """
 
 from __future__ import annotations
@@ -27,17 +29,19 @@ MAX_PAIRS = 100_000
 MAX_GENOME_LENGTH = 10_000
 
 #: The named settings, in the order of the table's columns.
-SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced")
+SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup")
 SETTING_MEANINGS = {
     "paper-literal": "the paper's GA exactly (SPEC §6)",
     "calibrated-v1": "the calibrated settings before issue 15's search work",
     "calibrated": "calibrated by experiment (docs/calibration.md); the default until issue 26",
     "resampled": "calibrated with training noise drawn afresh every 10 generations and the final pick "
                  "made on unseen pairs",
-    "raced": "the default: calibrated with racing over the training pairs and a reported fitness on unseen "
-             "pairs, as good at a third of the trials (docs/calibration.md, issue 26)",
+    "raced": "calibrated with racing over the training pairs and a reported fitness on unseen pairs, as good "
+             "at a third of the trials (docs/calibration.md, issue 26); the default until duplication",
+    "raced-dup": "the default: raced with a mutation that duplicates a command, which finds the blind-then-reading "
+                 "approaches raced missed (docs/calibration.md, issue 26)",
 }
-DEFAULT_SETTING = "raced"
+DEFAULT_SETTING = "raced-dup"
 
 # ----------------------------------------------------------------------------- what a value may be
 
@@ -110,96 +114,96 @@ def _added_later(name, values, meaning, check, neutral):
 
 #                      paper-literal  calibrated-v1  calibrated  resampled  raced
 TABLE: tuple[Parameter, ...] = (
-    Parameter("population", (800, 800, 800, 800, 800), "individuals in each generation", at_least(2), stored=800),
-    Parameter("genome_length", (30, 30, 30, 30, 30), "commands in a genome", at_least(1, MAX_GENOME_LENGTH), stored=30),
-    Parameter("elite_fraction", (0.1, 0.1, 0.1, 0.1, 0.1), "share of the best copied unchanged into the next generation",
+    Parameter("population", (800, 800, 800, 800, 800, 800), "individuals in each generation", at_least(2), stored=800),
+    Parameter("genome_length", (30, 30, 30, 30, 30, 30), "commands in a genome", at_least(1, MAX_GENOME_LENGTH), stored=30),
+    Parameter("elite_fraction", (0.1, 0.1, 0.1, 0.1, 0.1, 0.1), "share of the best copied unchanged into the next generation",
               within(0, 1, open_hi=True), stored=0.1),
-    _added_later("reading_niche_fraction", (0.0, 0.05, 0.05, 0.05, 0.05),
+    _added_later("reading_niche_fraction", (0.0, 0.05, 0.05, 0.05, 0.05, 0.05),
                  "besides the elite, this share of the population is the best of the genomes that move by a range "
                  "reading (inside a LOOP EVA 3 whose count came from a reading) on at least half the training "
                  "trials, copied unchanged: coupling a reading to movement is the hard step (SPEC §9), and its "
                  "first forms die out without a niche", within(0, 1, open_hi=True), neutral=0.0),
-    Parameter("tournament_size", (2, 2, 2, 2, 2), "tournament size, drawn with replacement, for the other parents",
+    Parameter("tournament_size", (2, 2, 2, 2, 2, 2), "tournament size, drawn with replacement, for the other parents",
               at_least(1), stored=2),
-    Parameter("mutation_rate", (1 / 500, 1 / 50, 1 / 50, 1 / 50, 1 / 50), "initial mutation probability per command",
+    Parameter("mutation_rate", (1 / 500, 1 / 50, 1 / 50, 1 / 50, 1 / 50, 1 / 50), "initial mutation probability per command",
               PROBABILITY, stored=1 / 500),
-    Parameter("crossover_rate", (0.1, 0.1, 0.1, 0.1, 0.1), "initial probability of segment crossover per individual",
+    Parameter("crossover_rate", (0.1, 0.1, 0.1, 0.1, 0.1, 0.1), "initial probability of segment crossover per individual",
               PROBABILITY, stored=0.1),
-    Parameter("rate_growth", (50.0, 50.0, 50.0, 50.0, 50.0), "after s stagnant generations, rates × (1 + s / rate_growth)",
+    Parameter("rate_growth", (50.0, 50.0, 50.0, 50.0, 50.0, 50.0), "after s stagnant generations, rates × (1 + s / rate_growth)",
               positive, stored=50.0),
-    Parameter("max_mutation_rate", (1 / 30, 1 / 30, 1 / 30, 1 / 30, 1 / 30), "cap of the growing mutation rate",
+    Parameter("max_mutation_rate", (1 / 30, 1 / 30, 1 / 30, 1 / 30, 1 / 30, 1 / 30), "cap of the growing mutation rate",
               PROBABILITY, stored=1 / 30),
-    Parameter("max_crossover_rate", (0.5, 0.5, 0.5, 0.5, 0.5), "cap of the growing crossover rate", PROBABILITY,
+    Parameter("max_crossover_rate", (0.5, 0.5, 0.5, 0.5, 0.5, 0.5), "cap of the growing crossover rate", PROBABILITY,
               stored=0.5),
-    Parameter("stagnation_limit", (120, 300, 300, 300, 300), "stop after this many generations without improvement",
+    Parameter("stagnation_limit", (120, 300, 300, 300, 300, 300), "stop after this many generations without improvement",
               at_least(1), stored=120),
-    Parameter("max_generations", (1000, 1000, 1000, 1000, 1000), "stop at this generation", at_least(0), stored=1000),
-    Parameter("training_pairs", (15, 60, 120, 120, 120),
+    Parameter("max_generations", (1000, 1000, 1000, 1000, 1000, 1000), "stop at this generation", at_least(0), stored=1000),
+    Parameter("training_pairs", (15, 60, 120, 120, 120, 120),
               "training pairs, fixed for the run (with 60, at w = 0 and long range the winners stop reading "
               "too early: docs/calibration.md)", at_least(1, MAX_PAIRS), stored=15),
-    Parameter("test_pairs", (30, 30, 30, 30, 30), "the condition's test pairs of the retest", at_least(1, MAX_PAIRS),
+    Parameter("test_pairs", (30, 30, 30, 30, 30, 30), "the condition's test pairs of the retest", at_least(1, MAX_PAIRS),
               stored=30),
-    Parameter("training_noise", ("fixed", "fixed", "fixed", "resample", "fixed"),
+    Parameter("training_noise", ("fixed", "fixed", "fixed", "resample", "fixed", "fixed"),
               "the training pairs' reading errors: the same in every generation, or drawn afresh",
               one_of("fixed", "resample"), stored="fixed"),
-    _added_later("resample_interval", (1, 1, 1, 10, 1),
+    _added_later("resample_interval", (1, 1, 1, 10, 1, 1),
                  "with resampled noise, generations between fresh draws (within a draw the behaviour cache works)",
                  at_least(1), neutral=1),
-    _added_later("fitness_memory", (False, False, False, False, False),
+    _added_later("fitness_memory", (False, False, False, False, False, False),
                  "with resampled noise, an unchanged survivor's fitness is the mean over every draw it has met "
                  "(implicit averaging with memory: a lucky draw is found out by the next), not the last draw's",
                  boolean, neutral=False),
-    _added_later("race_pairs", (0, 0, 0, 0, 15),
+    _added_later("race_pairs", (0, 0, 0, 0, 15, 15),
                  "with fixed noise, racing: a new behaviour is scored first on this many of the training pairs, and "
                  "on the rest only if its mean there plus two standard errors reaches the elite's worst fitness; a "
                  "clear loser keeps its mean on the first pairs (0, at least the training pairs, or resampled "
                  "noise: every new behaviour on every pair)", lambda v: None if v != 1 and v >= 0 else
                  "0 or at least 2", neutral=0),
-    Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
+    Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
               stored=1.0),
-    Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
+    Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
               stored=1.0),
-    Parameter("pointer_weight", (1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of a handler pointer by ±1",
+    Parameter("pointer_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of a handler pointer by ±1",
               at_least(0), stored=1.0),
-    Parameter("opcode_weight", (0.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of the opcode by ±1", at_least(0),
+    Parameter("opcode_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of the opcode by ±1", at_least(0),
               stored=0.0),
-    Parameter("insert_weight", (0.0, 1.0, 1.0, 1.0, 1.0),
+    Parameter("insert_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0),
               "weight of linear-GP insertion: a random command enters, the ones after it shift (the last falls off)",
               at_least(0), stored=0.0),
-    Parameter("delete_weight", (0.0, 1.0, 1.0, 1.0, 1.0),
+    Parameter("delete_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0),
               "weight of linear-GP deletion: a command is removed and a NOP appended", at_least(0), stored=0.0),
-    _added_later("duplicate_weight", (0.0, 0.0, 0.0, 0.0, 0.0),
+    _added_later("duplicate_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
                  "weight of duplication: a copy of the command enters beside it, the ones after shift (the last "
                  "falls off); a run of MOVEs, a blind approach, grows a step at a time", at_least(0), neutral=0.0),
-    Parameter("initial_nop_share", (1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11), "probability of NOP in a random command",
+    Parameter("initial_nop_share", (1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11), "probability of NOP in a random command",
               PROBABILITY, stored=1 / 11),
-    Parameter("eva3_share", (0.25, 0.5, 0.5, 0.5, 0.5),
+    Parameter("eva3_share", (0.25, 0.5, 0.5, 0.5, 0.5, 0.5),
               "probability that a random EVA operand is EVA 3 (1/4: uniform)", within(0.25, 1), stored=0.25),
-    Parameter("training_closeness_scale", (None, 3.0, 3.0, 3.0, 3.0),
+    Parameter("training_closeness_scale", (None, 3.0, 3.0, 3.0, 3.0, 3.0),
               "closeness scale of the training fitness, a flatter reward that pays getting closer from further "
               "away (unset: the model's); retests, reports and yardsticks always use the model's fitness",
               positive_or_unset, stored=None),
-    _added_later("training_tail_weight", (0.0, 0.0, 0.5, 0.5, 0.5),
+    _added_later("training_tail_weight", (0.0, 0.0, 0.5, 0.5, 0.5, 0.5),
                  "a > 0: the flatter reward only as a tail, closeness · max(exp(−d/model scale), a · exp(−d/"
                  "training_closeness_scale)), so the trade of the last steps against their energy stays the "
                  "model's (0: the flatter reward everywhere)", PROBABILITY, neutral=0.0),
-    Parameter("final_selection_pairs", (0, 300, 300, 300, 300),
+    Parameter("final_selection_pairs", (0, 300, 300, 300, 300, 300),
               "at the end, the run's result is the best of its final elite on this many pairs of its training "
               "stream, by the model's fitness (0: the best by training fitness)", at_least(0, MAX_PAIRS), stored=0),
-    _added_later("final_selection_rounds", (1, 1, 1, 1, 1),
+    _added_later("final_selection_rounds", (1, 1, 1, 1, 1, 1),
                  "rounds of the final selection, successive halving: round r scores the candidates still in on "
                  "final_selection_pairs · 2^r further pairs and keeps the better half by their mean over every pair "
                  "so far, so the last few are told apart on thousands of pairs for little more than the first "
                  "round's cost (1: one round, the best on final_selection_pairs)", at_least(1, 12), neutral=1),
-    _added_later("final_selection_unseen", (False, False, False, True, False),
+    _added_later("final_selection_unseen", (False, False, False, True, False, False),
                  "whether those pairs are all unseen by the search, so that the result's score is an honest "
                  "estimate (false: they begin with the training pairs)", boolean, neutral=False),
-    _added_later("report_pairs", (0, 0, 0, 0, 5000),
+    _added_later("report_pairs", (0, 0, 0, 0, 5000, 5000),
                  "at the end, the run's result is also scored on this many pairs of its training stream that "
                  "neither the search nor the final selection saw: its reported fitness, an honest estimate by which "
                  "a cell picks its best run (0: none; the cell picks by training fitness)", at_least(0, MAX_PAIRS),
                  neutral=0),
-    _added_later("archive_share", (0.0, 0.0, 0.2, 0.2, 0.2),
+    _added_later("archive_share", (0.0, 0.0, 0.2, 0.2, 0.2, 0.2),
                  "share of the offspring bred from a behaviour archive, the best genome of each cell of a grid of "
                  "sensing and acting descriptors (evolve.archive)", PROBABILITY, neutral=0.0),
 )
@@ -349,6 +353,7 @@ CALIBRATED = GA_SETTINGS["calibrated"]
 CALIBRATED_V1 = GA_SETTINGS["calibrated-v1"]
 RESAMPLED = GA_SETTINGS["resampled"]
 RACED = GA_SETTINGS["raced"]
+RACED_DUP = GA_SETTINGS["raced-dup"]
 #: The default setting's parameters (``GAParams()`` equals it).
 DEFAULT_GA = GA_SETTINGS[DEFAULT_SETTING]
 PAPER_LITERAL = GA_SETTINGS["paper-literal"]
