@@ -306,7 +306,7 @@ def test_invalid_parameters_are_refused():
     for bad in (dict(population=1), dict(mutation_rate=-0.1), dict(crossover_rate=1.5),
                 dict(elite_fraction=1.0), dict(training_noise="sometimes"), dict(stagnation_limit=0),
                 dict(replace_weight=0, operand_weight=0, pointer_weight=0, opcode_weight=0, insert_weight=0,
-                     delete_weight=0), dict(eva3_share=0.1), dict(training_closeness_scale=0.0),
+                     delete_weight=0, duplicate_weight=0), dict(eva3_share=0.1), dict(training_closeness_scale=0.0),
                 dict(reading_niche_fraction=0.9), dict(reading_niche_fraction=-0.1)):
         with pytest.raises(ValueError):
             GAParams(**bad)
