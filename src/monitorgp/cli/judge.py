@@ -12,13 +12,13 @@ from .store import DEFAULT_DB, open_store
 
 # studies.JUDGING_PAIRS, written out so that the command line does not import the studies to start
 # (tests/test_judge.py checks that they agree).
-
+JUDGING_PAIRS = 5000
 
 @app.command()
 def judge(
     db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
     name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
-    pairs: int = typer.Option(5000, "--pairs", help="Judging pairs per cell: fresh pairs no run or tuning saw."),
+    pairs: int = typer.Option(JUDGING_PAIRS, "--pairs", help="Judging pairs per cell: fresh pairs no run or tuning saw."),
     as_json: bool = typer.Option(False, "--json", help="Print the cells and the verdict as JSON."),
 ) -> None:
     """Judge each cell's runs on fresh pairs against the best program known for the cell: the best of
