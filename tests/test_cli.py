@@ -143,7 +143,7 @@ def test_binary_and_unreadable_files(capsys, tmp_path):
     status, _, err = cli(capsys, "simulate", str(binary))
     assert status == 2 and "not a text file" in err
     status, _, err = cli(capsys, "show", str(tmp_path))
-    assert status == 2 and "cannot read" in err
+    assert status == 2 and "is a directory" in err
     if os.geteuid() != 0:  # root reads anything
         locked = tmp_path / "locked.mgp"
         locked.write_text("MOVE\n")
@@ -254,7 +254,7 @@ def test_evolve_bad_config_files(capsys, tmp_path):
     status, _, err = cli(capsys, "evolve", "--config", str(bad), "--db", str(tmp_path / "r.db"))
     assert status == 2 and "[ga].population: expected an integer" in err
     status, _, err = cli(capsys, "evolve", "--config", str(tmp_path / "missing.toml"))
-    assert status == 2 and "no such file" in err
+    assert status == 2 and "no such config file" in err
     assert not (tmp_path / "r.db").exists()
 
 

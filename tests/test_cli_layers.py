@@ -1,4 +1,4 @@
-"""The CLI's modules depend only downward: __init__ → commands → study → store → common.
+"""The CLI's modules depend only downward: __init__ → commands → study → store → common → inputs.
 
 A command module (one that registers commands) never imports another one, even inside a function,
 so shared helpers have one home and no import circle can form again (issue 16).
@@ -13,8 +13,8 @@ import monitorgp.cli
 
 CLI = Path(monitorgp.cli.__file__).parent
 #: Lower layers first; a module may import only modules of a strictly lower layer.
-LAYERS = {"common": 0, "store": 1, "study": 2}
-COMMAND_LAYER, TOP_LAYER = 3, 4
+LAYERS = {"inputs": 0, "common": 1, "store": 2, "study": 3}
+COMMAND_LAYER, TOP_LAYER = 4, 5
 
 
 def layer(module: str) -> int:
@@ -39,7 +39,7 @@ def cli_imports(path: Path) -> set[str]:
 
 def test_every_cli_module_imports_only_lower_layers():
     modules = {p.stem: p for p in CLI.glob("*.py")}
-    assert {"common", "store", "study", "experiments", "analysis", "yardsticks"} <= set(modules)
+    assert {"inputs", "common", "store", "study", "experiments", "analysis", "yardsticks"} <= set(modules)
     upward = [(name, target) for name, path in modules.items() for target in cli_imports(path)
               if target in modules and layer(target) >= layer(name)]
     assert upward == []

@@ -105,7 +105,7 @@ def test_the_judge_command_prints_the_cells_and_the_verdict(atlas_store, tmp_pat
 
     assert inspect.signature(judge).parameters["pairs"].default.default == JUDGING_PAIRS
     for args, expected in ((["--db", str(tmp_path / "none.db")], "none.db"),
-                           (["--db", str(db), "--pairs", "0"], "--pairs: expected a positive integer"),
+                           (["--db", str(db), "--pairs", "0"], "'--pairs': expected a positive integer"),
                            (["--db", str(db), "--experiment", "nope"], "no experiment named 'nope'")):
         bad = _judge(*args)
         assert bad.returncode == 2, args

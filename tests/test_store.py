@@ -101,6 +101,44 @@ def test_a_crashed_run_resumes_to_the_same_result(tmp_path):
         assert record.test_fitness == straight.test_fitness
 
 
+def test_a_run_killed_at_every_checkpoint_counts_field_by_field_as_an_uninterrupted_one(tmp_path):
+    """Issue 28: the default GA (racing, the archive, duplication, the final selection on unseen
+    pairs and the reported fitness: every mechanism that counts evaluations and trials), killed
+    after every checkpoint and once mid-chunk, and resumed each time from the store alone."""
+    from monitorgp.evolve import DEFAULT_GA
+
+    spec = RunSpec(Condition(1.0, (1.0, 4.0)), 11, replace(DEFAULT_GA, population=60, max_generations=13,
+                                                          final_selection_pairs=40, report_pairs=60))
+    every = 3
+    with Store.open(tmp_path / "straight.db") as store:
+        straight = run_stored(store, spec, checkpoint_every=1000)
+        straight_rows = [r.deterministic() for r in store.logbook(straight.id)]
+    killed_at: set[int] = set()
+
+    def kill_after_each_checkpoint(state, row):
+        # The first generation after each checkpoint, and once in the middle of a chunk.
+        if (row.generation % every == 1 or row.generation == 8) and row.generation > 1 \
+                and row.generation not in killed_at:
+            killed_at.add(row.generation)
+            raise Crash
+
+    resumes = 0
+    with Store.open(tmp_path / "killed.db") as store:
+        while True:
+            try:
+                record = run_stored(store, spec, checkpoint_every=every, on_generation=kill_after_each_checkpoint)
+                break
+            except Crash:
+                resumes += 1
+        rows = [r.deterministic() for r in store.logbook(record.id)]
+    assert resumes == len(killed_at) >= 4
+    assert record.finished and straight.finished and straight.evaluations > 0 and straight.trials > 0
+    fields = ("status", "generations", "stop_reason", "evaluations", "trials", "best_fitness", "best_program",
+              "best_genome", "test_seed", "test_fitness", "reported_fitness", "definition", "key")
+    assert {f: getattr(record, f) for f in fields} == {f: getattr(straight, f) for f in fields}
+    assert rows == straight_rows  # every generation's evaluations and running total among them
+
+
 def test_foreign_files_are_refused_and_left_untouched(tmp_path):
     other = tmp_path / "other.db"
     conn = sqlite3.connect(other)

@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from ..sim import TEST_STREAM, Condition
+from ..sim import TEST_STREAM
 from .common import (
     DISTANCE_OPTION,
     JSON_OPTION,
@@ -17,13 +17,13 @@ from .common import (
     NOISE_OPTION,
     PROGRAM_ARGUMENT,
     app,
-    check_noise,
-    check_positive,
+    count_option,
     load_program,
     model_params,
-    parse_distance,
+    seed_option,
 )
-from .store import DEFAULT_DB, open_store
+from .inputs import DIRECTORY, Distances, condition
+from .store import DB_OPTION, open_store
 from .study import write_study_report
 
 #: Trials a strategy is read from (each is traced command by command).
@@ -34,25 +34,23 @@ MAX_ANALYZED_PAIRS = 2_000
 def analyze(
     program: str = PROGRAM_ARGUMENT,
     noise: float = NOISE_OPTION,
-    distance: str = DISTANCE_OPTION,
-    pairs: int = typer.Option(100, "--pairs", "-n", help="Trials to read the strategy from."),
-    seed: int = typer.Option(0, "--seed", "-s", help="Seed of the (test-stream) trials."),
+    distance: Distances = DISTANCE_OPTION,
+    pairs: int = count_option(100, "--pairs", MAX_ANALYZED_PAIRS, "Trials to read the strategy from.", "-n"),
+    seed: int = seed_option(0, "Seed of the (test-stream) trials."),
     as_json: bool = JSON_OPTION,
     model: str = MODEL_OPTION,
 ) -> None:
     """Read a program's strategy: labels with constants and confidence, effective program, measures."""
     from ..reading import describe, read_strategy
 
-    check_noise(noise)
-    condition = Condition(noise, parse_distance(distance))
-    check_positive("--pairs", pairs, MAX_ANALYZED_PAIRS)
-    genome = load_program(program)
     sim = model_params(model)
-    reading = read_strategy(genome, condition.trials(seed, pairs, sim, stream=TEST_STREAM), sim)
+    cell = condition(noise, distance, sim)
+    genome = load_program(program)
+    reading = read_strategy(genome, cell.trials(seed, pairs, sim, stream=TEST_STREAM), sim)
     analysis = describe(genome)
     if as_json:
         out = reading.as_dict() | {
-            "program": analysis.original, "noise": noise, "distance": list(condition.distance),
+            "program": analysis.original, "noise": noise, "distance": list(cell.distance),
             "pairs": pairs, "seed": seed, "model": model, "removed_commands": analysis.removed,
             "moves": [{"index": m.index, "segment": str(m.segment), "kind": m.kind} for m in analysis.moves],
         }
@@ -60,7 +58,7 @@ def analyze(
         return
     console = Console(highlight=False)
     say = lambda text: console.print(text, markup=False, soft_wrap=True)  # noqa: E731
-    say(f"strategy: {reading.text}   ({condition.label()}, {pairs} trials)")
+    say(f"strategy: {reading.text}   ({cell.label()}, {pairs} trials)")
     for label in reading.labels:
         constants = ", ".join(f"{k} = {v:g}" for k, v in label.constants.items())
         say(f"  {label.text:<24} confidence {label.confidence:.2f}" + (f"   ({constants})" if constants else ""))
@@ -89,8 +87,9 @@ def _finite(value):
 
 @app.command()
 def report(
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
-    out: Path = typer.Option(Path("report"), "--out", help="Directory for report.html, summary.md, figures."),
+    db: Path = DB_OPTION,
+    out: Path = typer.Option(Path("report"), "--out", parser=DIRECTORY, metavar="DIR",
+                             help="Directory for report.html, summary.md, figures."),
     name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
 ) -> None:
     """Write the study report: an HTML page, its figures as PNG and a Markdown summary."""

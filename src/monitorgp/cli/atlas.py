@@ -15,13 +15,14 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from .common import UserError, app, check_positive
+from .common import UserError, app
+from .inputs import DIRECTORY
 from .store import (
     CHECKPOINT_OPTION,
-    DEFAULT_DB,
     LISTEN_OPTION,
     SCHEDULER_OPTION,
     WORKERS_OPTION,
+    db_option,
     open_store,
     start_executor,
 )
@@ -30,8 +31,9 @@ from .store import (
 @app.command()
 def atlas(
     quick: bool = typer.Option(False, "--quick", help="A small atlas (about two minutes on two cores)."),
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database (the atlas resumes in it)."),
-    out: Path = typer.Option(Path("atlas"), "--out", help="Directory for the atlas's tables, figures and atlas.md."),
+    db: Path = db_option("SQLite results database (the atlas resumes in it)."),
+    out: Path = typer.Option(Path("atlas"), "--out", parser=DIRECTORY, metavar="DIR",
+                             help="Directory for the atlas's tables, figures and atlas.md."),
     workers: int | None = WORKERS_OPTION,
     scheduler: str | None = SCHEDULER_OPTION,
     listen: str = LISTEN_OPTION,
@@ -44,9 +46,6 @@ def atlas(
     from ..report import write_atlas
     from ..studies import read_atlas, summary_lines
 
-    check_positive("--checkpoint-every", checkpoint_every)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} exists and is not a directory")
     design = QUICK if quick else FULL
     executor = start_executor(db, workers, scheduler, listen)
     console = Console(stderr=True, highlight=False)

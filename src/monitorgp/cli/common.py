@@ -1,9 +1,11 @@
-"""What every command shares: the app, user errors, and parsers of option values."""
+"""What every command shares: the app, the shared options, and loading programs and parameters.
+
+Option values are checked by the validation layer (:mod:`.inputs`) while the command line is
+parsed; this module reads what they name.
+"""
 
 from __future__ import annotations
 
-import math
-import re
 from pathlib import Path
 
 import typer
@@ -11,8 +13,11 @@ import typer
 from .. import strategies
 from ..config import ConfigError, build, parse_scalar
 from ..evolve import DEFAULT_GA, GAParams, build_params
+from ..files import FileInputError, read_text
 from ..language import Genome, ProgramSyntaxError, parse_program
 from ..sim import DEFAULT_PARAMS, MODELS, SimParams
+from . import inputs
+from .inputs import UserError
 
 app = typer.Typer(
     add_completion=False,
@@ -23,40 +28,30 @@ app = typer.Typer(
 )
 
 
-# Options that several commands share.
-PROGRAM_ARGUMENT = typer.Argument(..., help="Program file (.mgp) or a reference strategy name.")
-NOISE_OPTION = typer.Option(0.2, "--noise", "-w", help="Sensor noise w (variance = w·distance).")
-DISTANCE_OPTION = typer.Option("2-10", "--distance", "-d", help="Start distance D or range LO-HI.")
+# Options that several commands share; their values are checked by the validation layer (inputs).
+PROGRAM_ARGUMENT = typer.Argument(..., parser=inputs.PROGRAM, metavar="PROGRAM",
+                                  help="Program file (.mgp) or a reference strategy name.")
+NOISE_OPTION = typer.Option(0.2, "--noise", "-w", parser=inputs.NOISE, metavar="W",
+                            help="Sensor noise w (variance = w·distance).")
+DISTANCE_OPTION = typer.Option("2-10", "--distance", "-d", parser=inputs.DISTANCE, metavar="D|LO-HI",
+                               help="Start distance D or range LO-HI.")
 JSON_OPTION = typer.Option(False, "--json", help="Print one JSON object.")
-MODEL_OPTION = typer.Option("default", "--model", help=f"Named model ({', '.join(MODELS)}): the base of the simulator parameters.")
+MODEL_OPTION = typer.Option("default", "--model", parser=inputs.OneOf(MODELS), metavar="NAME",
+                            help=f"Named model ({', '.join(MODELS)}): the base of the simulator parameters.")
+CONFIG_OPTION = typer.Option(None, "--config", parser=inputs.CONFIG, metavar="FILE",
+                             help="TOML file with [ga] and [sim] tables.")
+SET_OPTION = typer.Option([], "--set", parser=inputs.ASSIGNMENT, metavar="NAME=VALUE",
+                          help="Override any parameter: NAME=VALUE (repeatable).")
 
 
-class UserError(Exception):
-    """A mistake in the user's input: reported in one line, exit status 2."""
+def seed_option(default: int, help: str, *flags: str):
+    """A seed option (``--seed``/``-s`` unless other flags are given)."""
+    return typer.Option(default, *(flags or ("--seed", "-s")), parser=inputs.SEED, metavar="SEED", help=help)
 
 
-_NUMBER = r"[0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?"
-_DISTANCE = re.compile(rf"\s*({_NUMBER})\s*(?:-\s*({_NUMBER})\s*)?")
-
-
-def parse_distance(text: str) -> tuple[float, float]:
-    """``"5"`` → (5, 5); ``"2-10"`` → (2, 10). Raises UserError naming the option."""
-    match = _DISTANCE.fullmatch(text)
-    if match is None:
-        raise UserError(f"--distance: expected D or LO-HI with positive numbers, got {text!r}")
-    lo = float(match.group(1))
-    hi = float(match.group(2)) if match.group(2) is not None else lo
-    if lo <= 0:
-        raise UserError(f"--distance: distances must be positive, got {text!r}")
-    if lo > hi:
-        raise UserError(f"--distance: LO must not exceed HI, got {text!r}")
-    return lo, hi
-
-
-def check_noise(noise: float) -> float:
-    if not (math.isfinite(noise) and noise >= 0):
-        raise UserError(f"--noise: expected a non-negative number w, got {noise:g}")
-    return noise
+def count_option(default: int | None, flag: str, most: int, help: str, *flags: str):
+    """A positive count of at most ``most``."""
+    return typer.Option(default, flag, *flags, parser=inputs.count(most), metavar="N", help=help)
 
 
 def model_params(name: str) -> SimParams:
@@ -72,37 +67,14 @@ MAX_TRAINING_PAIRS = 10_000
 MAX_TEST_PAIRS = 20_000
 
 
-def check_positive(option: str, value: int, most: int | None = None) -> int:
-    if value <= 0:
-        raise UserError(f"{option}: expected a positive integer, got {value}")
-    if most is not None and value > most:
-        raise UserError(f"{option}: at most {most}, got {value}")
-    return value
-
-
-#: Program files are read whole; evolved programs have 30 lines, hand-written ones a few hundred.
-MAX_PROGRAM_BYTES = 1 << 20
-
-
 def load_program(spec: str) -> Genome:
     """A program file, or the name of a shipped reference strategy (see ``strategies``)."""
-    path = Path(spec)
-    if not path.exists() and spec in strategies.names():
+    if not Path(spec).exists() and spec in strategies.names():
         return strategies.load(spec)
     try:
-        if path.stat().st_size > MAX_PROGRAM_BYTES:
-            raise UserError(f"{spec}: a program file of at most {MAX_PROGRAM_BYTES // 2**20} MiB is expected, "
-                            f"this one has {path.stat().st_size // 2**20} MiB")
-        data = path.read_bytes()
-    except FileNotFoundError:
-        known = ", ".join(strategies.names())
-        raise UserError(f"{spec}: no such program file (nor a reference strategy: {known})") from None
-    except OSError as exc:
-        raise UserError(f"{spec}: cannot read program file ({exc.strerror or exc})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{spec}: not a text file (byte {exc.start} is not UTF-8)") from None
+        text = read_text(spec, "program file")
+    except FileInputError as exc:
+        raise UserError(str(exc)) from None
     try:
         return parse_program(text, source=spec)
     except ProgramSyntaxError as exc:
@@ -113,14 +85,12 @@ def load_toml(path: Path) -> dict:
     import tomllib
 
     try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise UserError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        text = read_text(path, "TOML file")
+    except FileInputError as exc:
+        raise UserError(str(exc)) from None
     try:
-        return tomllib.loads(data.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: invalid TOML ({exc})") from None
 
 
@@ -143,9 +113,7 @@ def resolve_parameters(
         ga_values: dict = {}
         sim_values: dict = {}
         for item in sets:
-            name, sep, value = item.partition("=")
-            if not sep or not name.strip():
-                raise UserError(f"--set: expected NAME=VALUE, got {item!r}")
+            name, _, value = item.partition("=")  # inputs.ASSIGNMENT checked the form
             name = name.strip()
             if name.startswith("sim."):
                 sim_values[name[4:]] = parse_scalar(value)

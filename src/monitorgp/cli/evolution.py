@@ -20,58 +20,63 @@ from ..evolve import (
 )
 from ..sim import Condition
 from .common import (
+    CONFIG_OPTION,
+    DISTANCE_OPTION,
     MODEL_OPTION,
+    NOISE_OPTION,
+    SET_OPTION,
     UserError,
     app,
-    check_noise,
-    check_positive,
     model_params,
-    parse_distance,
     resolve_parameters,
+    seed_option,
 )
+from .inputs import MAX_WORKERS, Distances, Integer, OneOf, condition
+from .store import CHECKPOINT_OPTION, db_option
+
+#: --population, --max-generations, --stagnation: positive here, bounded by the GA's own checks.
+_GA_COUNT = Integer(1, 10**15, "a positive integer")
 
 _SETTINGS_HELP = "Base GA settings: " + "; ".join(f"{name}: {SETTING_MEANINGS[name]}" for name in SETTING_NAMES) + "."
 
 
 @app.command()
 def evolve(
-    noise: float = typer.Option(0.2, "--noise", "-w", help="Sensor noise w."),
-    distance: str = typer.Option("2-10", "--distance", "-d", help="Start distance range LO-HI."),
-    seed: int = typer.Option(0, "--seed", "-s", help="Run seed: training pairs, noise, GA."),
-    population: int | None = typer.Option(None, "--population",
+    noise: float = NOISE_OPTION,
+    distance: Distances = DISTANCE_OPTION,
+    seed: int = seed_option(0, "Run seed: training pairs, noise, GA."),
+    population: int | None = typer.Option(None, "--population", parser=_GA_COUNT, metavar="N",
                                           help=f"Population size ({values_in_settings('population')})."),
-    max_generations: int | None = typer.Option(None, "--max-generations",
+    max_generations: int | None = typer.Option(None, "--max-generations", parser=_GA_COUNT, metavar="N",
                                                help=f"Generation limit ({values_in_settings('max_generations')})."),
-    stagnation: int | None = typer.Option(None, "--stagnation", help="Stop after K generations without improvement "
+    stagnation: int | None = typer.Option(None, "--stagnation", parser=_GA_COUNT, metavar="K",
+                                          help="Stop after K generations without improvement "
                                           f"({values_in_settings('stagnation_limit')})."),
-    ga_settings: str = typer.Option(DEFAULT_SETTING, "--ga-settings", help=_SETTINGS_HELP),
-    config: Path | None = typer.Option(None, "--config", help="TOML file with [ga] and [sim] tables."),
-    sets: list[str] = typer.Option([], "--set", help="Override any parameter: NAME=VALUE (repeatable)."),
-    db: Path = typer.Option(Path("results.db"), "--db", help="SQLite results database."),
-    checkpoint_every: int = typer.Option(10, "--checkpoint-every", help="Generations between checkpoints."),
-    test_seed: int = typer.Option(0, "--test-seed", help="Seed of the condition's test pairs."),
-    threads: int | None = typer.Option(None, "--threads", help="Evaluator threads (default: all cores)."),
+    ga_settings: str = typer.Option(DEFAULT_SETTING, "--ga-settings", parser=OneOf(GA_SETTINGS), metavar="NAME",
+                                    help=_SETTINGS_HELP),
+    config: Path | None = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
+    db: Path = db_option(),
+    checkpoint_every: int = CHECKPOINT_OPTION,
+    test_seed: int = seed_option(0, "Seed of the condition's test pairs.", "--test-seed"),
+    threads: int | None = typer.Option(None, "--threads", parser=Integer(1, MAX_WORKERS), metavar="N",
+                                       help="Evaluator threads (default: all cores)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object at the end."),
     model: str = MODEL_OPTION,
 ) -> None:
     """Evolve a monitoring strategy for one condition; resumes an interrupted run."""
     from ..experiment import RunSpec, Store, StoreError, run_stored
 
-    check_noise(noise)
-    condition = Condition(noise, parse_distance(distance))
     ga, sim = _parameters(ga_settings, config, sets, model, {"--population": ("population", population),
                                                             "--max-generations": ("max_generations", max_generations),
                                                             "--stagnation": ("stagnation_limit", stagnation)})
-    check_positive("--checkpoint-every", checkpoint_every)
-    if threads is not None:
-        check_positive("--threads", threads)
-    spec = RunSpec(condition, seed, ga, sim, test_seed)
+    spec = RunSpec(condition(noise, distance, sim), seed, ga, sim, test_seed)
     try:
         store = Store.open(db)
     except StoreError as exc:
         raise UserError(str(exc)) from None
     console = Console(stderr=True, highlight=False)
-    with store, _EvolutionDisplay(console, ga, condition, seed, enabled=not as_json) as display:
+    with store, _EvolutionDisplay(console, ga, spec.condition, seed, enabled=not as_json) as display:
         try:
             record = run_stored(store, spec, checkpoint_every, display.generation, display.resumed, threads)
         except StoreError as exc:
@@ -83,8 +88,6 @@ def _parameters(ga_settings: str, config: Path | None, sets: list[str], model: s
                 options: dict[str, tuple[str, int | None]]):
     """The run's (GA, simulator) parameters: the named settings, then the config file and
     ``--set``, then the options given, each checked where it was given."""
-    if ga_settings not in GA_SETTINGS:
-        raise UserError(f"--ga-settings: expected {' or '.join(GA_SETTINGS)}, got {ga_settings!r}")
     ga, sim = resolve_parameters(config, sets, GA_SETTINGS[ga_settings], model_params(model))
     try:
         for option, (name, value) in options.items():

@@ -13,10 +13,11 @@ from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
-from .common import UserError, app, check_positive
+from .common import UserError, app
+from .inputs import DIRECTORY, EXPERIMENT, OneOf
 from .store import (
     CHECKPOINT_OPTION,
-    DEFAULT_DB,
+    DB_OPTION,
     EXPERIMENT_MODEL_OPTION,
     LISTEN_OPTION,
     SCHEDULER_OPTION,
@@ -118,7 +119,6 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
     ``with_yardsticks``: compute the cells' yardsticks on the same workers while the runs run."""
     from ..experiment import StoreError, run_experiment
 
-    check_positive("--checkpoint-every", checkpoint_every)
     experiment = resolve_experiment(spec, model)
     executor = start_executor(db, workers, scheduler, listen)
     try:
@@ -145,8 +145,9 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
 
 @app.command()
 def experiment(
-    spec: str = typer.Argument(..., help="A preset (paper, quick) or an experiment file (.toml)."),
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    spec: str = typer.Argument(..., parser=EXPERIMENT, metavar="EXPERIMENT",
+                               help="A preset (paper, quick) or an experiment file (.toml)."),
+    db: Path = DB_OPTION,
     workers: int | None = WORKERS_OPTION,
     scheduler: str | None = SCHEDULER_OPTION,
     listen: str = LISTEN_OPTION,
@@ -166,8 +167,8 @@ def experiment(
 @app.command()
 def reproduce(
     quick: bool = typer.Option(False, "--quick", help="The small 'quick' preset instead of 'paper'."),
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
-    out: Path = typer.Option(Path("report"), "--out", help="Directory for the report."),
+    db: Path = DB_OPTION,
+    out: Path = typer.Option(Path("report"), "--out", parser=DIRECTORY, metavar="DIR", help="Directory for the report."),
     workers: int | None = WORKERS_OPTION,
     scheduler: str | None = SCHEDULER_OPTION,
     listen: str = LISTEN_OPTION,
@@ -177,8 +178,6 @@ def reproduce(
     """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report."""
     from ..studies import summarize
 
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} exists and is not a directory")
     store, experiment_id, design = run_experiment_command("quick" if quick else "paper", db, workers,
                                                           scheduler, listen, checkpoint_every, False, model,
                                                           with_yardsticks=True)
@@ -191,7 +190,7 @@ def reproduce(
 
 @app.command()
 def status(
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    db: Path = DB_OPTION,
     name: str | None = typer.Option(None, "--experiment", help="Only this experiment."),
 ) -> None:
     """What is done, running and left, per experiment and cell."""
@@ -240,18 +239,16 @@ def status(
 
 @app.command()
 def export(
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
-    fmt: str = typer.Option("csv", "--format", help="csv or parquet."),
-    out: Path = typer.Option(..., "--out", help="Directory to write runs, logbooks, retests, cells."),
+    db: Path = DB_OPTION,
+    fmt: str = typer.Option("csv", "--format", parser=OneOf(("csv", "parquet")), metavar="FORMAT",
+                            help="csv or parquet."),
+    out: Path = typer.Option(..., "--out", parser=DIRECTORY, metavar="DIR",
+                             help="Directory to write runs, logbooks, retests, cells."),
 ) -> None:
     """Export runs, logbooks, retests and per-cell summaries as CSV or Parquet tables."""
     from ..experiment import StoreError
     from ..report import export_tables
 
-    if fmt not in ("csv", "parquet"):
-        raise UserError(f"--format: expected csv or parquet, got {fmt!r}")
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} exists and is not a directory")
     with open_store(db, create=False, readonly=True) as store:
         try:
             written = export_tables(store, out, fmt)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import typer
 
-from .common import MAX_TEST_PAIRS, UserError, app, check_positive
-from .store import DEFAULT_DB, open_store
+from .common import MAX_TEST_PAIRS, UserError, app, count_option
+from .store import DB_OPTION, open_store
 
 # studies.JUDGING_PAIRS, written out so that the command line does not import the studies to start
 # (tests/test_judge.py checks that they agree).
@@ -16,9 +16,10 @@ JUDGING_PAIRS = 5000
 
 @app.command()
 def judge(
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    db: Path = DB_OPTION,
     name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
-    pairs: int = typer.Option(JUDGING_PAIRS, "--pairs", help="Judging pairs per cell: fresh pairs no run or tuning saw."),
+    pairs: int = count_option(JUDGING_PAIRS, "--pairs", MAX_TEST_PAIRS,
+                              "Judging pairs per cell: fresh pairs no run or tuning saw."),
     as_json: bool = typer.Option(False, "--json", help="Print the cells and the verdict as JSON."),
 ) -> None:
     """Judge each cell's runs on fresh pairs against the best program known for the cell: the best of
@@ -26,7 +27,6 @@ def judge(
     setting. Prints the share of the best known margin reached by the run the cell picks and by the
     median run (each ± one standard error), how much the picking fitness flattered the pick, and the
     trials per run."""
-    check_positive("--pairs", pairs, MAX_TEST_PAIRS)
     from ..experiment import StoreError
     from ..studies import judge_cells, judged_verdict, select_experiment
 

@@ -10,8 +10,17 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..config import ConfigError
-from .common import JSON_OPTION, MAX_TEST_PAIRS, MAX_TRAINING_PAIRS, UserError, app, check_positive
-from .store import DEFAULT_DB, SCHEDULER_OPTION, WORKERS_OPTION, open_store
+from .common import (
+    JSON_OPTION,
+    MAX_TEST_PAIRS,
+    MAX_TRAINING_PAIRS,
+    UserError,
+    app,
+    count_option,
+    seed_option,
+)
+from .inputs import DIRECTORY
+from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store
 
 
 @app.command("model-select")
@@ -20,14 +29,16 @@ def model_select(
                                          help="A candidate model as FIELD=VALUE[,FIELD=VALUE] changes to the "
                                               "small-obstacle model (repeatable; default: obstacle sizes 1–10 "
                                               "× goal spreads 0, 0.5, 0.9)."),
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite store: tuned cells are kept and reused."),
-    out: Path | None = typer.Option(None, "--out", help="Write model_selection.md and .json to this directory."),
-    pairs: int = typer.Option(150, "--pairs", "-n", help="Training pairs each family is tuned on, per cell."),
-    test_pairs: int = typer.Option(300, "--test-pairs", help="Test pairs the winners are scored on."),
-    seed: int = typer.Option(1993, "--seed", "-s", help="Seed of every cell's training and test pairs."),
-    replicates: int = typer.Option(2, "--replicates",
-                                   help="Draws of every cell's pairs; those after the first are tuned only for the "
-                                        "candidates within one cell of the best count (the contenders)."),
+    db: Path = db_option("SQLite store: tuned cells are kept and reused."),
+    out: Path | None = typer.Option(None, "--out", parser=DIRECTORY, metavar="DIR",
+                                    help="Write model_selection.md and .json to this directory."),
+    pairs: int = count_option(150, "--pairs", MAX_TRAINING_PAIRS, "Training pairs each family is tuned on, per cell.",
+                              "-n"),
+    test_pairs: int = count_option(300, "--test-pairs", MAX_TEST_PAIRS, "Test pairs the winners are scored on."),
+    seed: int = seed_option(1993, "Seed of every cell's training and test pairs."),
+    replicates: int = count_option(2, "--replicates", 10,
+                                   "Draws of every cell's pairs; those after the first are tuned only for the "
+                                   "candidates within one cell of the best count (the contenders)."),
     workers: int | None = WORKERS_OPTION,
     scheduler: str | None = SCHEDULER_OPTION,
     bayes: bool = typer.Option(True, "--bayes/--no-bayes",
@@ -39,13 +50,6 @@ def model_select(
     from ..experiment import ExecutorError, StoreError, make_executor
     from ..studies import model_selection as ms
 
-    check_positive("--pairs", pairs, MAX_TRAINING_PAIRS)
-    check_positive("--test-pairs", test_pairs, MAX_TEST_PAIRS)
-    check_positive("--replicates", replicates, 10)
-    if workers is not None:
-        check_positive("--workers", workers)
-    if out is not None and out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} exists and is not a directory")
     try:
         chosen = [ms.Candidate.parse(text) for text in candidates] or ms.default_candidates()
     except ConfigError as exc:

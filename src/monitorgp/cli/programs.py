@@ -21,12 +21,12 @@ from .common import (
     PROGRAM_ARGUMENT,
     UserError,
     app,
-    check_noise,
-    check_positive,
+    count_option,
     load_program,
     model_params,
-    parse_distance,
+    seed_option,
 )
+from .inputs import PNG, Distances, condition
 
 #: Most pairs ``simulate`` reports (a row each), and with ``--trace`` (every command of each).
 MAX_SIMULATED_PAIRS = 100_000
@@ -41,27 +41,22 @@ CHUNK_PAIRS = 2_000
 def simulate(
     program: str = PROGRAM_ARGUMENT,
     noise: float = NOISE_OPTION,
-    distance: str = DISTANCE_OPTION,
-    pairs: int = typer.Option(15, "--pairs", "-n", help="Number of (start, goal) pairs."),
-    seed: int = typer.Option(0, "--seed", "-s", help="Seed of the pairs and the sensor noise."),
+    distance: Distances = DISTANCE_OPTION,
+    pairs: int = count_option(15, "--pairs", MAX_SIMULATED_PAIRS, "Number of (start, goal) pairs.", "-n"),
+    seed: int = seed_option(0, "Seed of the pairs and the sensor noise."),
     as_json: bool = JSON_OPTION,
     with_trace: bool = typer.Option(False, "--trace", help="Include every executed command."),
-    plot: Path | None = typer.Option(None, "--plot", help="Write a PNG of the paths and readings."),
+    plot: Path | None = typer.Option(None, "--plot", parser=PNG, metavar="FILE.png",
+                                     help="Write a PNG of the paths and readings."),
     model: str = MODEL_OPTION,
 ) -> None:
     """Run a program on N seeded pairs and report each trial and the mean fitness."""
     sim = model_params(model)
-    check_noise(noise)
-    lo_hi = parse_distance(distance)
-    check_positive("--pairs", pairs)
-    if pairs > MAX_SIMULATED_PAIRS:
-        raise UserError(f"--pairs: at most {MAX_SIMULATED_PAIRS} pairs (a row of results each), got {pairs}")
+    lo_hi = condition(noise, distance, sim).distance
     if with_trace and pairs > MAX_TRACED_PAIRS:
         raise UserError(f"--pairs: at most {MAX_TRACED_PAIRS} pairs with --trace (every executed command of "
                         f"each is listed), got {pairs}")
     genome = load_program(program)
-    if plot is not None and plot.suffix.lower() != ".png":
-        raise UserError(f"--plot: expected a file name ending in .png, got {str(plot)!r}")
     traced = []
     for first in range(0, pairs, CHUNK_PAIRS):
         trials = make_trials(seed, min(CHUNK_PAIRS, pairs - first), lo_hi, noise, sim, first=first)
@@ -75,7 +70,7 @@ def simulate(
 
         shown = trace(genome, make_trials(seed, min(9, pairs), lo_hi, noise, sim), sim)  # the panels drawn
         try:
-            plot_trials(shown, str(plot), title=f"{program}: w={noise:g}, d={distance}, seed {seed}", params=sim)
+            plot_trials(shown, str(plot), title=f"{program}: w={noise:g}, d={lo_hi[0]:g}-{lo_hi[1]:g}, seed {seed}", params=sim)
         except OSError as exc:
             raise UserError(f"--plot: cannot write {str(plot)!r} ({exc.strerror or exc})") from None
     text = format_program(genome)
@@ -154,11 +149,10 @@ def show(
 
 @app.command("random")
 def random_program(
-    seed: int = typer.Option(0, "--seed", "-s", help="Seed of the random genome."),
-    length: int = typer.Option(30, "--length", "-l", help="Number of commands."),
+    seed: int = seed_option(0, "Seed of the random genome."),
+    length: int = count_option(30, "--length", MAX_GENOME_LENGTH, "Number of commands.", "-l"),
 ) -> None:
     """Print a random genome (uniform commands, operands and handler pointers) as text."""
-    check_positive("--length", length, MAX_GENOME_LENGTH)
     typer.echo(format_program(random_genome(np.random.default_rng(seed), length)), nl=False)
 
 

@@ -11,17 +11,31 @@ from pathlib import Path
 import typer
 
 from ..config import ConfigError
-from .common import UserError, check_positive
+from ..sim import MODELS
+from . import inputs
+from .common import UserError
 
 DEFAULT_DB = Path("results.db")
+#: The most generations between two checkpoints (a run has at most a few thousand).
+MAX_CHECKPOINT_EVERY = 1_000_000
 
-WORKERS_OPTION = typer.Option(None, "--workers", "-j", help="Local worker processes (default: all cores).")
-SCHEDULER_OPTION = typer.Option(None, "--scheduler",
+
+def db_option(help: str = "SQLite results database."):
+    return typer.Option(DEFAULT_DB, "--db", parser=inputs.STORE, metavar="FILE", help=help)
+
+
+DB_OPTION = db_option()
+WORKERS_OPTION = typer.Option(None, "--workers", "-j", parser=inputs.WORKERS, metavar="N",
+                              help="Local worker processes (default: all cores).")
+SCHEDULER_OPTION = typer.Option(None, "--scheduler", parser=inputs.SCHEDULER, metavar="ADDRESS",
                                 help="Dask scheduler address tcp://HOST:PORT, or 'local' to start a LocalCluster.")
-LISTEN_OPTION = typer.Option("127.0.0.1", "--listen", help="Interface a LocalCluster's scheduler listens on.")
-CHECKPOINT_OPTION = typer.Option(10, "--checkpoint-every", help="Generations between checkpoints.")
+LISTEN_OPTION = typer.Option("127.0.0.1", "--listen", parser=inputs.INTERFACE, metavar="HOST",
+                             help="Interface a LocalCluster's scheduler listens on.")
+CHECKPOINT_OPTION = typer.Option(10, "--checkpoint-every", parser=inputs.count(MAX_CHECKPOINT_EVERY), metavar="N",
+                                 help="Generations between checkpoints.")
 EXPERIMENT_MODEL_OPTION = typer.Option(
-    None, "--model", help="Named model (default, small-obstacle): replaces the experiment file's model.")
+    None, "--model", parser=inputs.OneOf(MODELS), metavar="NAME",
+    help="Named model (default, small-obstacle): replaces the experiment file's model.")
 
 
 def open_store(db: Path, create: bool = True, readonly: bool = False):
@@ -49,8 +63,6 @@ def start_executor(db: Path, workers: int | None, scheduler: str | None, listen:
     a bad store is refused before any worker starts, and nothing is written."""
     from ..experiment import ExecutorError, Store, StoreError, make_executor
 
-    if workers is not None:
-        check_positive("--workers", workers)
     try:
         Store.check(db)
     except StoreError as exc:

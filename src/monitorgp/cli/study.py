@@ -9,7 +9,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from .common import UserError, check_positive
+from .common import UserError
 
 
 def write_study_report(store, name: str | None, out: Path) -> Path:
@@ -18,8 +18,6 @@ def write_study_report(store, name: str | None, out: Path) -> Path:
     from ..report import analyse_study, write_report
     from ..studies import select_experiment
 
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} exists and is not a directory")
     try:
         experiment_id, design = select_experiment(store, name)
         study = analyse_study(store, experiment_id, design)
@@ -36,8 +34,6 @@ def compute_yardsticks(store, name, workers, scheduler) -> list[str]:
     from ..studies import select_experiment
     from ..yardsticks import study
 
-    if workers is not None:
-        check_positive("--workers", workers)
     try:
         experiment_id, design = select_experiment(store, name)
     except StoreError as exc:

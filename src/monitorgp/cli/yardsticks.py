@@ -9,7 +9,6 @@ import typer
 from rich.console import Console
 
 from ..evolve import DEFAULT_GA
-from ..sim import TEST_STREAM, Condition
 from .common import (
     DISTANCE_OPTION,
     JSON_OPTION,
@@ -18,29 +17,32 @@ from .common import (
     MODEL_OPTION,
     NOISE_OPTION,
     app,
-    check_noise,
-    check_positive,
+    count_option,
     model_params,
-    parse_distance,
+    seed_option,
 )
-from .store import DEFAULT_DB, SCHEDULER_OPTION, WORKERS_OPTION, open_store
+from .inputs import Distances, condition
+from .store import DB_OPTION, SCHEDULER_OPTION, WORKERS_OPTION, open_store
 from .study import compute_yardsticks
+
+#: The longest program the baselines may be limited to (the longest tuned program has a few hundred).
+MAX_COMMANDS = 100_000
 
 
 @app.command()
 def baselines(
     noise: float = NOISE_OPTION,
-    distance: str = DISTANCE_OPTION,
-    pairs: int = typer.Option(150, "--pairs", "-n", help="Training pairs the families are tuned on."),
-    seed: int = typer.Option(0, "--seed", "-s", help="Seed of the training pairs."),
-    test_pairs: int = typer.Option(30, "--test-pairs", help="Test pairs the winners are scored on."),
-    test_seed: int = typer.Option(0, "--test-seed", help="Seed of the test pairs."),
+    distance: Distances = DISTANCE_OPTION,
+    pairs: int = count_option(150, "--pairs", MAX_TRAINING_PAIRS, "Training pairs the families are tuned on.", "-n"),
+    seed: int = seed_option(0, "Seed of the training pairs."),
+    test_pairs: int = count_option(30, "--test-pairs", MAX_TEST_PAIRS, "Test pairs the winners are scored on."),
+    test_seed: int = seed_option(0, "Seed of the test pairs.", "--test-seed"),
     as_json: bool = JSON_OPTION,
     model: str = MODEL_OPTION,
-    max_commands: int = typer.Option(
-        DEFAULT_GA.genome_length, "--max-commands",
-        help="Only programs of at most this many commands compete: by default what the default GA's genome "
-             "can express, as in the yardsticks."),
+    max_commands: int = count_option(
+        DEFAULT_GA.genome_length, "--max-commands", MAX_COMMANDS,
+        "Only programs of at most this many commands compete: by default what the default GA's genome "
+        "can express, as in the yardsticks."),
     any_length: bool = typer.Option(False, "--any-length", help="Lift the limit: programs of any length compete."),
 ) -> None:
     """Tune every baseline family on training pairs; print the best of each with its program.
@@ -48,7 +50,7 @@ def baselines(
     By default only programs the default GA's genome can express compete (as in the yardsticks a
     study computes), so that the baselines are what evolution could have found."""
     from .. import strategies
-    from ..sim import evaluate
+    from ..sim import TEST_STREAM, evaluate
     from ..yardsticks import (
         clairvoyant_bound,  # noqa: F401  (documented alongside)
         trial_bounds,
@@ -56,22 +58,17 @@ def baselines(
     )
 
     sim = model_params(model)
-    check_noise(noise)
-    condition = Condition(noise, parse_distance(distance))
-    check_positive("--pairs", pairs, MAX_TRAINING_PAIRS)
-    check_positive("--test-pairs", test_pairs, MAX_TEST_PAIRS)
-    if not any_length:
-        check_positive("--max-commands", max_commands)
+    cell = condition(noise, distance, sim)
     limit = None if any_length else max_commands
-    train = condition.trials(seed, pairs, sim)
-    test = condition.trials(test_seed, test_pairs, sim, stream=TEST_STREAM)
-    tuned = tune_all(train, test, sim, distance=condition.distance, max_commands=limit)
+    train = cell.trials(seed, pairs, sim)
+    test = cell.trials(test_seed, test_pairs, sim, stream=TEST_STREAM)
+    tuned = tune_all(train, test, sim, distance=cell.distance, max_commands=limit)
     limit_text = "programs of any length" if limit is None else f"programs of at most {limit} commands"
     nothing = float(evaluate(strategies.load("nothing"), test, sim).fitness[0])
     bound = float(trial_bounds(test, sim).mean())
     if as_json:
         typer.echo(json.dumps({
-            "noise": noise, "distance": list(condition.distance), "model": model, "training_pairs": pairs, "seed": seed,
+            "noise": noise, "distance": list(cell.distance), "model": model, "training_pairs": pairs, "seed": seed,
             "test_pairs": test_pairs, "test_seed": test_seed, "max_commands": limit,
             "nothing": nothing, "clairvoyant_bound": bound,
             "families": [{"family": b.family, "parameters": b.parameters, "program": b.program,
@@ -81,7 +78,7 @@ def baselines(
         return
     console = Console(highlight=False)
     say = lambda text: console.print(text, markup=False, soft_wrap=True)  # noqa: E731
-    say(f"{condition.label()}: {limit_text}, tuned on {pairs} training pairs (seed {seed}), "
+    say(f"{cell.label()}: {limit_text}, tuned on {pairs} training pairs (seed {seed}), "
         f"scored on {test_pairs} test pairs")
     for b in tuned:
         parameters = ", ".join(f"{k} = {v:g}" for k, v in b.parameters.items())
@@ -93,7 +90,7 @@ def baselines(
 
 @app.command()
 def yardsticks(
-    db: Path = typer.Option(DEFAULT_DB, "--db", help="SQLite results database."),
+    db: Path = DB_OPTION,
     name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
     workers: int | None = WORKERS_OPTION,
     scheduler: str | None = SCHEDULER_OPTION,

@@ -27,6 +27,8 @@ from ..sim import SimParams, check_table_size
 MAX_POPULATION_TRIALS = 10_000_000
 MAX_PAIRS = 100_000
 MAX_GENOME_LENGTH = 10_000
+#: A population's genomes are held in memory together (30 commands × 3 integers each).
+MAX_POPULATION = 100_000
 
 #: The named settings, in the order of the table's columns.
 SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup")
@@ -114,7 +116,8 @@ def _added_later(name, values, meaning, check, neutral):
 
 #                      paper-literal  calibrated-v1  calibrated  resampled  raced
 TABLE: tuple[Parameter, ...] = (
-    Parameter("population", (800, 800, 800, 800, 800, 800), "individuals in each generation", at_least(2), stored=800),
+    Parameter("population", (800, 800, 800, 800, 800, 800), "individuals in each generation", at_least(2, MAX_POPULATION),
+              stored=800),
     Parameter("genome_length", (30, 30, 30, 30, 30, 30), "commands in a genome", at_least(1, MAX_GENOME_LENGTH), stored=30),
     Parameter("elite_fraction", (0.1, 0.1, 0.1, 0.1, 0.1, 0.1), "share of the best copied unchanged into the next generation",
               within(0, 1, open_hi=True), stored=0.1),

@@ -14,6 +14,8 @@ import sqlite3
 import time
 from pathlib import Path
 
+from ..files import path_problem
+
 APPLICATION = "monitorgp"
 SCHEMA_VERSION = 2
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -126,8 +128,9 @@ def inspect(path: Path) -> str:
     """'new' (absent or empty file), or 'ours'; raises StoreError for anything else."""
     if not path.exists():
         return "new"
-    if path.is_dir():
-        raise StoreError(f"{path}: is a directory, not a results database")
+    problem = path_problem(path)  # a directory, a FIFO (opening it would block), a device
+    if problem is not None:
+        raise StoreError(f"{path} {problem}, not a results database")
     try:
         with open(path, "rb") as handle:
             head = handle.read(len(SQLITE_MAGIC))

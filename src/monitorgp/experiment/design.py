@@ -35,7 +35,17 @@ import numpy as np
 
 from ..config import ConfigError, build, to_dict
 from ..evolve import DEFAULT_GA, DEFAULT_SETTING, GA_SETTINGS, GAParams, build_params, stored_params
-from ..sim import DEFAULT_PARAMS, MODELS, STORED_BASE, Condition, SimParams
+from ..files import FileInputError, read_text
+from ..sim import (
+    DEFAULT_PARAMS,
+    MAX_SEED,
+    MODELS,
+    STORED_BASE,
+    Condition,
+    SimParams,
+    max_distance,
+    max_noise,
+)
 from .runs import RunSpec
 from .store import Store, StoreError
 
@@ -212,8 +222,8 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
         raise _fail(where, f"at most {MAX_RUNS} runs (noise levels × distance ranges × seeds), got "
                            f"{len(noise)} × {len(ranges)} × {seeds}")
     seed = section.get("seed", 1993)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise _fail(f"{where}.seed", f"expected a non-negative integer, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        raise _fail(f"{where}.seed", f"expected an integer from 0 to {MAX_SEED}, got {seed!r}")
     ga_values = dict(data.get("ga", {})) if isinstance(data.get("ga", {}), dict) else None
     if ga_values is None:
         raise _fail(source, "[ga] must be a table")
@@ -237,6 +247,15 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
         ga.check_fits(sim)
     except ValueError as exc:
         raise _fail(source, str(exc)) from None
+    # Within what the model can mean (docs/model.md): a level or a range beyond it is refused
+    # here, naming the field, rather than when the first run draws its trials.
+    for i, w in enumerate(noise):
+        if w > max_noise(sim):
+            raise _fail(f"{where}.noise[{i}]", f"noise w must be at most {max_noise(sim):g} (the sensor's range), got {w!r}")
+    for i, (_, hi) in enumerate(ranges):
+        if hi > max_distance(sim):
+            raise _fail(f"{where}.distances[{i}]", f"distances must be at most {max_distance(sim):g} (the sensor's "
+                                                   f"range), got {hi:g}")
     return Experiment(
         name=name, noise_levels=tuple(float(w) for w in noise), distance_ranges=ranges,
         seeds_per_cell=seeds, seed=seed, ga=ga, sim=sim, description=description, source=source,
@@ -246,12 +265,10 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
 def load_experiment(path: str | Path, model: str | None = None) -> Experiment:
     path = Path(path)
     try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such experiment file") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    return parse_experiment(data, str(path), path.stem, model)
+        text = read_text(path, "experiment file")
+    except FileInputError as exc:
+        raise ConfigError(str(exc)) from None
+    return parse_experiment(text, str(path), path.stem, model)
 
 
 def parse_experiment(data: bytes | str, source: str, default_name: str, model: str | None = None) -> Experiment:

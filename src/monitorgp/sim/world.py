@@ -32,6 +32,9 @@ TRAIN_STREAM = 0
 TEST_STREAM = 1
 JUDGING_STREAM = 3
 
+#: The largest seed: seeds are stored in SQLite INTEGER columns (signed 64-bit).
+MAX_SEED = 2**63 - 1
+
 _SQRT_HALF = np.sqrt(0.5)
 #: Unit vectors of the 8 headings (index = heading).
 HEADING_DX = np.array([1.0, _SQRT_HALF, 0.0, -_SQRT_HALF, -1.0, -_SQRT_HALF, 0.0, _SQRT_HALF])
@@ -64,6 +67,28 @@ class Trials:
 
     def __len__(self) -> int:
         return len(self.pairs)
+
+
+def max_distance(params: SimParams = DEFAULT_PARAMS) -> float:
+    """The farthest start distance the model can mean: the sensor's range. A start farther than
+    it could not be read at the start; farther still, no step budget could walk it."""
+    return params.sensor_range
+
+
+def max_noise(params: SimParams = DEFAULT_PARAMS) -> float:
+    """The largest noise w the model can mean: the sensor's range. A reading at distance t has
+    standard deviation √(w·t); with w ≤ range it stays within the range for every t the sensor
+    sees, and beyond that every reading is noise wider than all the sensor can report."""
+    return params.sensor_range
+
+
+def check_condition(noise: float, distance: tuple[float, float], params: SimParams = DEFAULT_PARAMS) -> None:
+    """ValueError (one line) unless noise w and the distance range lie within the model's bounds."""
+    if not (np.isfinite(noise) and 0 <= noise <= max_noise(params)):
+        raise ValueError(f"noise w must be a number from 0 to {max_noise(params):g} (the sensor's range), got {noise:g}")
+    lo, hi = _check_distance_range(distance)
+    if hi > max_distance(params):
+        raise ValueError(f"distance must be at most {max_distance(params):g} (the sensor's range), got {hi:g}")
 
 
 def _check_distance_range(distance: tuple[float, float]) -> tuple[float, float]:
@@ -138,8 +163,7 @@ def make_trials(
     first: int = 0,
 ) -> Trials:
     """Pairs ``first`` … of ``stream`` with noise w; the noise stream defaults to the pair stream."""
-    if not (np.isfinite(noise) and noise >= 0):
-        raise ValueError(f"noise w must be a non-negative number, got {noise}")
+    check_condition(noise, distance, params)  # no trials of a world the model cannot mean
     check_table_size(count, params.step_budget)
     pairs = generate_pairs(seed, count, distance, params, stream, first)
     normals = noise_table(seed, count, params.step_budget, stream if noise_stream is None else noise_stream, first)
