@@ -218,9 +218,9 @@ def test_the_command_refuses_bad_input_in_one_line(tmp_path):
     bad.write_text("not a database")
     for argv, expected in (
         (["atlas", "--db", str(bad), "--out", str(tmp_path / "o")], "not a monitorgp results database"),
-        (["atlas", "--workers", "0", "--db", str(tmp_path / "new.db")], "--workers: expected a positive integer"),
+        (["atlas", "--workers", "0", "--db", str(tmp_path / "new.db")], "'--workers' / '-j': expected a positive integer"),
         (["atlas", "--checkpoint-every", "0", "--db", str(tmp_path / "new.db")], "--checkpoint-every"),
-        (["atlas", "--db", str(tmp_path / "new.db"), "--out", str(bad)], "--out:"),
+        (["atlas", "--db", str(tmp_path / "new.db"), "--out", str(bad)], "'--out'"),
     ):
         done = subprocess.run([sys.executable, "-m", "monitorgp", *argv], capture_output=True, text=True, timeout=120)
         assert done.returncode == 2, argv

@@ -255,8 +255,8 @@ def command_lines(draw, paths):
         value = draw(_refused(parser, paths))
         if is_argument:
             positional = [value]
-        else:
-            args.append([flags[0], value])
+        else:  # in place of any value drawn for it: of a repeated option, the last one counts
+            args = [pair for pair in args if pair[0] not in flags] + [[flags[0], value]]
     order = draw(st.permutations(args))
     return [name, *positional, *[word for pair in order for word in pair]]
 

@@ -1,7 +1,9 @@
 """The ``monitorgp`` command. It parses options, calls the library's layers and prints.
 
 Every user mistake (a bad option value, an unreadable or malformed file, an unusable store)
-ends in one line on stderr, ``monitorgp: error: …``, and exit status 2 — never a traceback.
+ends in one line on stderr, ``monitorgp: error: …``, and exit status 2 — never a traceback. Work
+that cannot go on for a reason outside the command line (a Dask scheduler lost mid-experiment)
+ends the same way with exit status 1; what was stored is kept, and the same command resumes.
 Commands live in one module per concern; importing them registers them on ``app``.
 """
 
@@ -12,6 +14,7 @@ import sys
 import typer
 
 from .. import __version__
+from ..experiment.executors import ExecutorLost
 from . import analysis, atlas, evolution, experiments, judge, models, programs, yardsticks  # noqa: F401  (register the commands)
 from .common import UserError, app
 
@@ -35,10 +38,10 @@ def _root(
 # ----------------------------------------------------------------------------- entry point
 
 
-def _fail(message: str) -> int:
+def _fail(message: str, status: int = 2) -> int:
     one_line = " ".join(str(message).split())
     print(f"monitorgp: error: {one_line}", file=sys.stderr)
-    return 2
+    return status
 
 
 def run(argv: list[str] | None = None) -> int:
@@ -47,6 +50,8 @@ def run(argv: list[str] | None = None) -> int:
         result = app(args=argv, prog_name="monitorgp", standalone_mode=False)
     except UserError as exc:
         return _fail(str(exc))
+    except ExecutorLost as exc:  # raised while work was in flight: not the user's mistake
+        return _fail(str(exc), 1)
     except (typer.Abort, KeyboardInterrupt):
         print("monitorgp: interrupted", file=sys.stderr)
         return 130

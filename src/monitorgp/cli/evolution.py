@@ -31,7 +31,7 @@ from .common import (
     resolve_parameters,
     seed_option,
 )
-from .inputs import MAX_WORKERS, Distances, Integer, OneOf, condition
+from .inputs import WORKERS, Distances, Integer, OneOf, condition
 from .store import CHECKPOINT_OPTION, db_option
 
 #: --population, --max-generations, --stagnation: positive here, bounded by the GA's own checks.
@@ -59,7 +59,7 @@ def evolve(
     db: Path = db_option(),
     checkpoint_every: int = CHECKPOINT_OPTION,
     test_seed: int = seed_option(0, "Seed of the condition's test pairs.", "--test-seed"),
-    threads: int | None = typer.Option(None, "--threads", parser=Integer(1, MAX_WORKERS), metavar="N",
+    threads: int | None = typer.Option(None, "--threads", parser=WORKERS, metavar="N",
                                        help="Evaluator threads (default: all cores)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object at the end."),
     model: str = MODEL_OPTION,

@@ -326,7 +326,7 @@ def _shown(value: Any) -> str:
 SEED = Integer(0, MAX_SEED, "a seed")
 NOISE = Number(0.0, what="a noise level w")
 DISTANCE = DistanceRange()
-WORKERS = Integer(1, MAX_WORKERS)
+WORKERS = Integer(1, MAX_WORKERS, "a positive integer")
 PROGRAM = ProgramSource()
 STORE = StorePath()
 CONFIG = InputFile("config file")

@@ -20,7 +20,7 @@ from .common import (
     seed_option,
 )
 from .inputs import DIRECTORY
-from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store
+from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store, workers_for
 
 
 @app.command("model-select")
@@ -47,17 +47,14 @@ def model_select(
 ) -> None:
     """Tune every baseline family in every cell of the paper's grid under each candidate model and
     count the cells whose best family agrees with Table 1; resumable (the store keeps each cell)."""
-    from ..experiment import ExecutorError, StoreError, make_executor
+    from ..experiment import StoreError
     from ..studies import model_selection as ms
 
     try:
         chosen = [ms.Candidate.parse(text) for text in candidates] or ms.default_candidates()
     except ConfigError as exc:
         raise UserError(str(exc) if str(exc).startswith("--candidate") else f"--candidate: {exc}") from None
-    try:
-        executor = make_executor(workers, scheduler)
-    except ExecutorError as exc:
-        raise UserError(str(exc)) from None
+    executor = workers_for(workers, scheduler)
     console = Console(stderr=True, highlight=False)
     progress = Progress(TextColumn("model selection"), BarColumn(), MofNCompleteColumn(), TextColumn("cells"),
                         TimeElapsedColumn(), console=console, disable=as_json or not console.is_terminal)

@@ -58,16 +58,34 @@ def resolve_experiment(spec: str, model: str | None = None):
         raise UserError(str(exc)) from None
 
 
+def workers_for(workers: int | None, scheduler: str | None, listen: str = "127.0.0.1"):
+    """The workers of ``--workers`` / ``--scheduler``; a scheduler that cannot be reached is a
+    one-line user error.
+
+    With Dask, distributed's own log lines are silenced: its client logs a traceback of every
+    reconnection attempt when the scheduler goes away, and the command reports that in one line
+    of its own (experiment.ExecutorLost) instead."""
+    import logging
+
+    from ..experiment import ExecutorError, make_executor
+
+    try:
+        made = make_executor(workers, scheduler, listen)
+    except ExecutorError as exc:
+        raise UserError(str(exc)) from None
+    if scheduler is not None:
+        for name in ("distributed", "distributed.client", "distributed.utils", "distributed.core"):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    return made
+
+
 def start_executor(db: Path, workers: int | None, scheduler: str | None, listen: str = "127.0.0.1"):
     """The workers for a command that writes ``db``, once the options and the store are known good:
     a bad store is refused before any worker starts, and nothing is written."""
-    from ..experiment import ExecutorError, Store, StoreError, make_executor
+    from ..experiment import Store, StoreError
 
     try:
         Store.check(db)
     except StoreError as exc:
         raise UserError(str(exc)) from None
-    try:
-        return make_executor(workers, scheduler, listen)
-    except ExecutorError as exc:
-        raise UserError(str(exc)) from None
+    return workers_for(workers, scheduler, listen)

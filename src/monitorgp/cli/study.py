@@ -10,6 +10,7 @@ from pathlib import Path
 from rich.console import Console
 
 from .common import UserError
+from .store import workers_for
 
 
 def write_study_report(store, name: str | None, out: Path) -> Path:
@@ -30,7 +31,7 @@ def write_study_report(store, name: str | None, out: Path) -> Path:
 
 
 def compute_yardsticks(store, name, workers, scheduler) -> list[str]:
-    from ..experiment import ExecutorError, StoreError, make_executor
+    from ..experiment import StoreError
     from ..studies import select_experiment
     from ..yardsticks import study
 
@@ -38,11 +39,8 @@ def compute_yardsticks(store, name, workers, scheduler) -> list[str]:
         experiment_id, design = select_experiment(store, name)
     except StoreError as exc:
         raise UserError(str(exc)) from None
-    try:
-        # Nothing left to compute (reproduce computes them beside the runs): no workers to start.
-        executor = make_executor(workers, scheduler) if study.pending(store, experiment_id, design) else make_executor(1)
-    except ExecutorError as exc:
-        raise UserError(str(exc)) from None
+    # Nothing left to compute (reproduce computes them beside the runs): no workers to start.
+    executor = workers_for(workers, scheduler) if study.pending(store, experiment_id, design) else workers_for(1, None)
     console = Console(stderr=True, highlight=False)
     cells = {c.index: c for c in design.cells()}
     try:

@@ -11,7 +11,14 @@ from .design import (
     resolve,
     stored_experiment,
 )
-from .executors import DaskExecutor, ExecutorError, ProcessExecutor, SerialExecutor, make_executor
+from .executors import (
+    DaskExecutor,
+    ExecutorError,
+    ExecutorLost,
+    ProcessExecutor,
+    SerialExecutor,
+    make_executor,
+)
 from .runner import Progress, SideTask, run_chunk, run_experiment
 from .runs import RunSpec, advance, retest, run_stored
 from .store import RETEST_FIELDS, RunRecord, Store, StoreError, definition_key, pick_best_run
@@ -22,6 +29,7 @@ __all__ = [
     "DaskExecutor",
     "Experiment",
     "ExecutorError",
+    "ExecutorLost",
     "ProcessExecutor",
     "Progress",
     "RunRecord",

@@ -8,6 +8,7 @@ drives. Work functions are pure and return their results; only the caller writes
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import logging
 import multiprocessing
 import os
@@ -19,6 +20,13 @@ from typing import Any
 
 class ExecutorError(Exception):
     """The executor cannot be started (for example: an unreachable scheduler)."""
+
+
+class ExecutorLost(ExecutorError):
+    """The executor went away while work was in flight (a Dask scheduler lost mid-experiment).
+
+    What the caller stored before is kept; the work in flight is lost and is redone when the
+    command runs again (a run resumes from its last checkpoint)."""
 
 
 def default_workers() -> int:
@@ -102,7 +110,7 @@ class DaskExecutor:
             if address == "local":
                 self.cluster = LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True, host=host,
-                    dashboard_address=None, silence_logs=logging.ERROR,
+                    dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR,
                 )
                 self.client = Client(self.cluster, timeout=timeout)
             else:
@@ -115,18 +123,78 @@ class DaskExecutor:
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})) or workers)
         self.address = self.client.scheduler.address
 
-    def submit(self, fn: Callable[..., Any], *args: Any):
-        return self.client.submit(fn, *args, pure=False)
+    def submit(self, fn: Callable[..., Any], *args: Any) -> _DaskTask:
+        try:
+            return _DaskTask(self.client.submit(fn, *args, pure=False))
+        except Exception as exc:  # the client closed after losing the scheduler
+            raise self._lost(exc) from None
 
-    def wait_first(self, futures: Iterable[Any]) -> set[Any]:
+    def wait_first(self, futures: Iterable[_DaskTask]) -> set[_DaskTask]:
+        """The tasks done, their results fetched; ExecutorLost if the scheduler is gone.
+
+        A lost *worker* is not an error: the scheduler runs its tasks again elsewhere (the work
+        functions are pure), and a nanny starts a new worker in its place. Results are fetched
+        here, where a scheduler lost between a task's end and the fetch is caught too."""
         from distributed import wait
 
-        return set(wait(list(futures), return_when="FIRST_COMPLETED").done)
+        tasks = {task.future: task for task in futures}
+        try:
+            done = wait(list(tasks), return_when="FIRST_COMPLETED").done
+            for future in done:
+                tasks[future].fetch()
+        except Exception as exc:  # FuturesCancelledError, CommClosedError, OSError, TimeoutError
+            raise self._lost(exc) from None
+        return {tasks[future] for future in done}
+
+    def _lost(self, exc: BaseException | None) -> ExecutorLost:
+        text = "" if exc is None else " ".join(str(exc).split())
+        if exc is None or "connection" in text.lower() or isinstance(exc, OSError | TimeoutError) \
+                or type(exc).__name__ in ("CommClosedError", "CancelledError", "FuturesCancelledError"):
+            reason = "the connection to it was lost"
+        else:
+            reason = text[:120] or type(exc).__name__
+        return ExecutorLost(f"lost the Dask scheduler at {self.address} ({reason}); what is stored is kept: "
+                            "run the same command again to resume")
 
     def close(self) -> None:
-        self.client.close()
+        with contextlib.suppress(Exception):  # a client whose scheduler is gone may fail to close: nothing to keep
+            self.client.close(timeout=5)
         if self.cluster is not None:
             self.cluster.close()
+
+
+class _DaskTask:
+    """A Dask future with its result fetched once, when :meth:`DaskExecutor.wait_first` reports it
+    done: ``result()`` then returns it (or raises the work function's own error) without asking
+    the scheduler again."""
+
+    def __init__(self, future) -> None:
+        self.future = future
+        self._value: Any = None
+        self._error: BaseException | None = None
+        self._fetched = False
+
+    def fetch(self) -> None:
+        if self._fetched:
+            return
+        if self.future.status == "cancelled":
+            raise RuntimeError("its tasks were cancelled")
+        if self.future.status == "error":
+            self._error = self.future.exception()  # the work function's exception, as raised
+        else:
+            self._value = self.future.result()
+        self._fetched = True
+
+    def result(self) -> Any:
+        if not self._fetched:
+            self.fetch()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+    def cancel(self) -> None:
+        with contextlib.suppress(Exception):  # nothing to cancel once the scheduler is gone
+            self.future.cancel()
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None, host: str = "127.0.0.1"):

@@ -1,0 +1,137 @@
+"""Faults of a cluster (issue 28): a worker killed mid-run, a scheduler lost mid-experiment.
+
+Both on a real local Dask cluster. A lost worker is the scheduler's business: its tasks run again
+elsewhere (they are pure) and a nanny starts a new worker, so the experiment ends bit-identical to
+a local run. A lost scheduler ends the command in one line (exit status 1, the store as it was
+after the last stored chunk), and the same command on a new cluster resumes and ends identical.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from monitorgp.experiment import DaskExecutor, SerialExecutor, Store, run_experiment
+from test_experiment import TINY, snapshot, tiny
+
+
+def _reference(tmp_path: Path) -> dict:
+    with Store.open(tmp_path / "serial.db") as store:
+        run_experiment(store, tiny(), SerialExecutor(), checkpoint_every=4)
+    return snapshot(tmp_path / "serial.db")
+
+
+def test_a_worker_killed_mid_run_is_replaced_and_the_experiment_ends_bit_identical(tmp_path):
+    from distributed import LocalCluster
+
+    killed = []
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None, worker_dashboard_address=None) as cluster:
+        executor = DaskExecutor(cluster.scheduler_address, 2)
+
+        def kill_a_busy_worker(progress):
+            if killed or progress.done < 1:
+                return
+            busy = [w for w, keys in executor.client.processing().items() if keys]
+            if busy:
+                pid = executor.client.run(os.getpid, workers=[busy[0]])[busy[0]]
+                os.kill(pid, signal.SIGKILL)  # while a chunk of some run is assigned to it
+                killed.append(busy[0])
+
+        try:
+            with Store.open(tmp_path / "dask.db") as store:
+                run_experiment(store, tiny(), executor, checkpoint_every=4, on_progress=kill_a_busy_worker)
+            executor.client.wait_for_workers(2, timeout=60)  # the nanny started a new one
+            workers = set(executor.client.scheduler_info()["workers"])
+        finally:
+            executor.close()
+    assert len(killed) == 1 and killed[0] not in workers and len(workers) == 2
+    assert snapshot(tmp_path / "dask.db") == _reference(tmp_path)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _start_cluster(port: int, env: dict) -> tuple[subprocess.Popen, subprocess.Popen]:
+    """A scheduler and two single-threaded workers, each in a process group of its own."""
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env, "start_new_session": True}
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                                  "--port", str(port), "--no-dashboard"], **quiet)
+    workers = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", f"tcp://127.0.0.1:{port}",
+                                "--nthreads", "1", "--nworkers", "2", "--no-dashboard"], **quiet)
+    from distributed import Client
+
+    deadline = time.time() + 60
+    while True:  # until the scheduler answers and both workers joined it
+        try:
+            with Client(f"tcp://127.0.0.1:{port}", timeout=5) as client:
+                client.wait_for_workers(2, timeout=30)
+            return scheduler, workers
+        except OSError:
+            if time.time() > deadline:
+                raise
+            time.sleep(0.5)
+
+
+def _stop(*processes: subprocess.Popen) -> None:
+    for process in processes:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+
+
+def _stored_progress(db: Path) -> int:
+    try:
+        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1)
+        try:
+            return (conn.execute("SELECT COUNT(*) FROM checkpoints").fetchone()[0]
+                    + conn.execute("SELECT COUNT(*) FROM runs WHERE status = 'finished'").fetchone()[0])
+        finally:
+            conn.close()
+    except sqlite3.Error:
+        return 0
+
+
+def test_a_scheduler_lost_mid_experiment_is_said_in_one_line_and_a_restart_resumes(tmp_path):
+    spec, db = tmp_path / "tiny.toml", tmp_path / "lost.db"
+    spec.write_text(TINY)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[1] / "src"),
+                                                         os.environ.get("PYTHONPATH", "")])}
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    command = [sys.executable, "-m", "monitorgp", "experiment", str(spec), "--db", str(db), "--scheduler", address,
+               "--checkpoint-every", "4", "--quiet"]
+    scheduler, workers = _start_cluster(port, env)
+    try:
+        cli = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        deadline = time.time() + 120
+        while _stored_progress(db) == 0 and cli.poll() is None and time.time() < deadline:
+            time.sleep(0.2)
+        assert cli.poll() is None, "the experiment ended before the scheduler could be lost"
+        os.killpg(scheduler.pid, signal.SIGKILL)
+        _, err = cli.communicate(timeout=120)
+    finally:
+        _stop(scheduler, workers)
+    assert cli.returncode == 1, err
+    assert err.count("\n") == 1 and err.startswith(f"monitorgp: error: lost the Dask scheduler at {address}"), err
+    assert "run the same command again to resume" in err and "Traceback" not in err
+    with Store.open(db, create=False, readonly=True) as store:
+        assert any(not r.finished for r in store.runs()) or len(store.runs()) < len(tiny().runs())
+
+    scheduler, workers = _start_cluster(port, env)  # a new cluster at the same address
+    try:
+        again = subprocess.run(command, capture_output=True, text=True, env=env, timeout=300)
+    finally:
+        _stop(scheduler, workers)
+    assert again.returncode == 0, again.stderr
+    assert snapshot(db) == _reference(tmp_path)
