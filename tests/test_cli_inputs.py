@@ -310,3 +310,74 @@ def test_any_command_line_ends_in_status_0_or_2_in_one_line_and_changes_no_store
         assert after == [n for n in listing if not n.endswith(("-shm", "-wal"))], (argv, after)
     if argv[0] not in LIGHT:
         assert status == 2, argv
+
+
+# ----------------------------------------------------------------------------- values behind the options
+
+
+def _field_names():
+    from monitorgp.config import field_types
+    from monitorgp.evolve import GAParams
+    from monitorgp.sim import SimParams
+
+    return sorted(field_types(GAParams)) + [f"sim.{name}" for name in field_types(SimParams)]
+
+
+VALUES = st.one_of(NUMBERS, TEXT, st.sampled_from(["true", "false", "[1, 2]", '"fixed"', "{}", "nan", "1e999"]))
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(sets=st.lists(st.tuples(st.sampled_from(_field_names()) | TEXT, VALUES), min_size=1, max_size=4))
+def test_any_set_values_give_parameters_or_one_line(sets):
+    """``--set NAME=VALUE`` of any field with any value: parameters, or a one-line UserError."""
+    from monitorgp.cli.common import resolve_parameters
+    from monitorgp.cli.inputs import UserError
+
+    try:
+        ga, sim = resolve_parameters(None, [f"{name}={value}" for name, value in sets])
+    except UserError as exc:
+        assert "\n" not in str(exc)
+        return
+    ga.check_fits(sim)  # what the run would check next; any other exception fails the test
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(text=st.lists(st.tuples(st.sampled_from(["obstacle_size", "goal_spread", "monitor_cost", "language",
+                                                "sensor_range", "nope"]) | TEXT, VALUES), max_size=3)
+       .map(lambda items: ",".join(f"{k}={v}" for k, v in items)) | TEXT)
+def test_any_candidate_gives_a_model_or_one_line(text):
+    from monitorgp.config import ConfigError
+    from monitorgp.studies.model_selection import Candidate
+
+    try:
+        Candidate.parse(text)
+    except ConfigError as exc:
+        assert "\n" not in str(exc)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(noise=st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-5, 10**20)), max_size=3),
+       distance=st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-5, 10**20)),
+                         min_size=2, max_size=2),
+       seed=st.integers(-5, 2**70), seeds=st.integers(-2, 10**9))
+def test_any_experiment_file_gives_an_experiment_or_one_line_naming_the_field(noise, distance, seed, seeds):
+    import math
+
+    from monitorgp.config import ConfigError
+    from monitorgp.experiment import parse_experiment
+
+    def toml(x):
+        return "nan" if isinstance(x, float) and math.isnan(x) else ("inf" if x == math.inf else "-inf" if x == -math.inf
+                                                                       else repr(x))
+
+    text = (f"[experiment]\nname = \"x\"\nnoise = [{', '.join(map(toml, noise))}]\n"
+            f"distances = [[{toml(distance[0])}, {toml(distance[1])}]]\nseed = {seed}\nseeds = {seeds}\n")
+    try:
+        experiment = parse_experiment(text, "x.toml", "x")
+    except ConfigError as exc:
+        assert "\n" not in str(exc) and "x.toml" in str(exc)
+        return
+    from monitorgp.sim import check_condition
+
+    for cell in experiment.cells():  # everything accepted is a condition the model can mean
+        check_condition(cell.condition.noise, cell.condition.distance, experiment.sim)

@@ -135,3 +135,56 @@ def test_a_scheduler_lost_mid_experiment_is_said_in_one_line_and_a_restart_resum
         _stop(scheduler, workers)
     assert again.returncode == 0, again.stderr
     assert snapshot(db) == _reference(tmp_path)
+
+
+def test_a_full_disk_stops_the_experiment_in_one_line_and_keeps_everything_stored_before(tmp_path):
+    """A full disk, made by SQLite's own page limit once the experiment is registered: the write
+    in progress rolls back as a whole, the store stays consistent, and a restart with room ends
+    identical to an uninterrupted run."""
+    import pytest
+
+    from monitorgp.experiment import StoreError
+
+    db = tmp_path / "full.db"
+    limited = []
+
+    def fill_the_disk(progress):
+        if not limited:
+            pages = store.conn.execute("PRAGMA page_count").fetchone()[0]
+            store.conn.execute(f"PRAGMA max_page_count = {pages + 2}")
+            limited.append(pages)
+
+    with Store.open(db) as store, pytest.raises(StoreError, match="the disk is full") as caught:
+        run_experiment(store, tiny(), SerialExecutor(), checkpoint_every=4, on_progress=fill_the_disk)
+    assert "\n" not in str(caught.value) and limited
+    conn = sqlite3.connect(db)
+    try:
+        assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        finished = conn.execute("SELECT COUNT(*) FROM runs WHERE status = 'finished'").fetchone()[0]
+    finally:
+        conn.close()
+    assert finished < len(tiny().runs())
+    with Store.open(db) as store:  # room again: the same experiment resumes
+        run_experiment(store, tiny(), SerialExecutor(), checkpoint_every=4)
+    assert snapshot(db) == _reference(tmp_path)
+
+
+def test_two_coordinators_started_a_second_apart_on_one_store_both_end_and_store_each_run_once(tmp_path):
+    spec, db = tmp_path / "tiny.toml", tmp_path / "shared.db"
+    spec.write_text(TINY)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(__file__).parents[1] / "src"),
+                                                         os.environ.get("PYTHONPATH", "")])}
+    command = [sys.executable, "-m", "monitorgp", "experiment", str(spec), "--db", str(db), "--workers", "1",
+               "--checkpoint-every", "4", "--quiet"]
+    first = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    time.sleep(1.0)
+    second = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    results = [p.communicate(timeout=300) for p in (first, second)]
+    assert first.returncode == 0 and second.returncode == 0, results
+    conn = sqlite3.connect(db)
+    try:
+        keys = [k for (k,) in conn.execute("SELECT key FROM runs")]
+    finally:
+        conn.close()
+    assert len(keys) == len(set(keys)) == len(tiny().runs())
+    assert snapshot(db) == _reference(tmp_path)

@@ -246,4 +246,7 @@ def sqlite_reason(exc: sqlite3.Error) -> str:
         return "the results database is locked by another process"
     if "readonly" in text or "read-only" in text:
         return "the results database is read-only"
+    if "full" in text:  # SQLITE_FULL: the disk, or a size limit
+        return ("the disk is full: the write in progress was rolled back and everything stored before it is "
+                "kept; free some space and run the same command again to resume")
     return text

@@ -20,6 +20,7 @@ too.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -135,12 +136,19 @@ class Store:
             raise StoreError(f"{self.path}: {sqlite_reason(exc)}") from None
         try:
             yield self.conn
-        except BaseException:
-            self.conn.execute("ROLLBACK")
+        except BaseException as exc:
+            # SQLite may have rolled the transaction back itself (a full disk does): then there
+            # is nothing left to roll back, and the original error is the one to report.
+            with contextlib.suppress(sqlite3.Error):
+                self.conn.execute("ROLLBACK")
+            if isinstance(exc, sqlite3.OperationalError):  # a full disk, an I/O error: one line
+                raise StoreError(f"{self.path}: {sqlite_reason(exc)}") from None
             raise
         try:
             self.conn.execute("COMMIT")
         except sqlite3.OperationalError as exc:
+            with contextlib.suppress(sqlite3.Error):
+                self.conn.execute("ROLLBACK")
             raise StoreError(f"{self.path}: {sqlite_reason(exc)}") from None
 
     # ------------------------------------------------------------------ runs

@@ -9,6 +9,14 @@ import numpy as np
 from ..config import added_later
 from ..language import DEFAULT_LANGUAGE, Language
 
+#: The largest magnitude of any of the model's numbers (lengths, costs, rewards): far beyond any
+#: model studied (the largest, the sensor's range, is 50), and short of where positions lose the
+#: precision of a step.
+MAX_MAGNITUDE = 1e6
+_FLOAT_FIELDS = ("step_length", "obstacle_size", "sensor_range", "goal_radius", "move_cost", "turn_cost",
+                 "setcourse_cost", "monitor_cost", "base_reward", "closeness_reward", "closeness_scale",
+                 "hit_penalty", "goal_spread")
+
 
 @dataclass(frozen=True)
 class SimParams:
@@ -35,6 +43,10 @@ class SimParams:
     goal_spread: float = field(default=0.5, metadata=added_later(0.0))
 
     def __post_init__(self) -> None:
+        for name in _FLOAT_FIELDS:  # nan, inf or 1e308 would make every later figure meaningless
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and abs(value) <= MAX_MAGNITUDE):
+                raise ValueError(f"{name} must be a finite number of magnitude at most {MAX_MAGNITUDE:g}, got {value!r}")
         for name in ("step_length", "obstacle_size", "sensor_range", "closeness_scale"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
