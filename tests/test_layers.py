@@ -39,7 +39,7 @@ import monitorgp
 SRC = Path(monitorgp.__file__).parent  # src/monitorgp
 
 #: Lowest first; a unit may import only from itself and from units before it.
-LAYERS = ["monitorgp", "config", "language", "sim", "strategies", "evolve", "experiment", "yardsticks", "atlas",
+LAYERS = ["monitorgp", "config", "files", "language", "sim", "strategies", "evolve", "experiment", "yardsticks", "atlas",
           "reading", "studies", "report", "cli", "__main__"]
 
 #: (importing file under src/monitorgp, module it imports from): imports let through for now, each with why.

@@ -14,7 +14,6 @@ import sys
 import typer
 
 from .. import __version__
-from ..experiment.executors import ExecutorLost
 from . import analysis, atlas, evolution, experiments, judge, models, programs, yardsticks  # noqa: F401  (register the commands)
 from .common import UserError, app
 
@@ -50,14 +49,20 @@ def run(argv: list[str] | None = None) -> int:
         result = app(args=argv, prog_name="monitorgp", standalone_mode=False)
     except UserError as exc:
         return _fail(str(exc))
-    except ExecutorLost as exc:  # raised while work was in flight: not the user's mistake
-        return _fail(str(exc), 1)
     except (typer.Abort, KeyboardInterrupt):
         print("monitorgp: interrupted", file=sys.stderr)
         return 130
     except typer.TyperException as exc:  # usage errors: bad option values, unknown options
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         return _fail(message)
+    except Exception as exc:
+        # A Dask scheduler lost while work was in flight: not the user's mistake, exit status 1.
+        # (Imported here: the experiment package is not needed to start the command line.)
+        from ..experiment import ExecutorLost
+
+        if isinstance(exc, ExecutorLost):
+            return _fail(str(exc), 1)
+        raise
     return result if isinstance(result, int) else 0
 
 

@@ -24,6 +24,7 @@ pairs, and ``monitorgp evolve --seed <run seed> --test-seed <cell test seed>`` r
 
 from __future__ import annotations
 
+import math
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -165,6 +166,8 @@ def _distance(value: Any, where: str) -> tuple[float, float]:
     elif isinstance(value, list) and len(value) == 2 and all(
         isinstance(v, int | float) and not isinstance(v, bool) for v in value
     ):
+        if not (_finite(value[0]) and _finite(value[1])):
+            raise _fail(where, f"distances must be positive numbers, got {value!r}")
         lo, hi = float(value[0]), float(value[1])
     else:
         raise _fail(where, f"expected \"LO-HI\" or [LO, HI], got {value!r}")
@@ -173,6 +176,14 @@ def _distance(value: Any, where: str) -> tuple[float, float]:
     if lo > hi:
         raise _fail(where, f"LO must not exceed HI, got {value!r}")
     return lo, hi
+
+
+def _finite(value: int | float) -> bool:
+    """A finite number (an integer too large for a float is not)."""
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
 
 
 def _positive_int(value: Any, where: str, least: int = 1) -> int:
@@ -208,7 +219,7 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
             raise _fail(where, f"missing field {key!r}")
     noise = section["noise"]
     if not isinstance(noise, list) or not noise or not all(
-        isinstance(w, int | float) and not isinstance(w, bool) and np.isfinite(w) and w >= 0 for w in noise
+        isinstance(w, int | float) and not isinstance(w, bool) and _finite(w) and w >= 0 for w in noise
     ):
         raise _fail(f"{where}.noise", f"expected a non-empty list of non-negative numbers, got {noise!r}")
     distances = section["distances"]
