@@ -171,7 +171,7 @@ def _valid(parser, paths) -> st.SearchStrategy[str]:
         return st.sampled_from(["0", "0.2", "1", "5", "50"])
     if isinstance(parser, inputs.DistanceRange):
         return st.sampled_from(["2-10", "5", "1-4", "49-50"])
-    if isinstance(parser, inputs.ProgramSource):
+    if parser is inputs.PROGRAM:
         return st.sampled_from(["pr", "nothing", str(paths["good"])])
     if isinstance(parser, inputs.StorePath):
         return st.sampled_from([str(paths["store"]), str(paths["new"])])
@@ -188,7 +188,7 @@ def _valid(parser, paths) -> st.SearchStrategy[str]:
         return st.sampled_from(["local", "tcp://127.0.0.1:1"])
     if isinstance(parser, inputs.Interface):
         return st.just("127.0.0.1")
-    if isinstance(parser, inputs.ExperimentSource):
+    if parser is inputs.EXPERIMENT:
         return st.sampled_from(["quick", str(paths["bad_toml"])])
     return st.sampled_from([str(paths["good"]), str(paths["ga_toml"])])  # InputFile
 
@@ -201,7 +201,7 @@ def _refused(parser, paths) -> st.SearchStrategy[str]:
         return st.sampled_from(["nan", "inf", "-1", "1e400", "x"])
     if isinstance(parser, inputs.DistanceRange):
         return st.sampled_from(["0", "-3", "10-2", "nan", "1e400"])
-    if isinstance(parser, (inputs.ProgramSource, inputs.InputFile, inputs.ExperimentSource)):
+    if isinstance(parser, (inputs.NameOrFile, inputs.InputFile)):
         return st.sampled_from([str(paths[k]) for k in ("fifo", "zero", "dir", "sparse", "nul_name")])
     if isinstance(parser, inputs.StorePath):
         return st.sampled_from([str(paths[k]) for k in ("fifo", "zero", "null", "dir")])

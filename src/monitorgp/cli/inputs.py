@@ -168,36 +168,28 @@ class InputFile(_Checked):
         return path
 
 
-class ProgramSource(_Checked):
-    """A program file, or the name of a shipped reference strategy (when no such file exists)."""
+class NameOrFile(_Checked):
+    """The name of something shipped (when no such file exists), or a file of it: a program or a
+    reference strategy's name, an experiment file or a preset's name."""
 
-    name = "program"
+    def __init__(self, what: str, names_are: str, names):
+        self.what, self.names_are, self.names = what, names_are, names  # names: () -> list of names
 
     def convert(self, value: Any, param, ctx) -> str:
         spec = str(value)
-        if not Path(spec).exists() and spec in strategies.names():
-            return spec
         if not Path(spec).exists():
-            self.refuse(f"{spec}: no such program file (nor a reference strategy: {', '.join(strategies.names())})")
-        InputFile("program file").convert(spec, param, ctx)
+            names = self.names()
+            if spec in names:
+                return spec
+            self.refuse(f"{spec}: no such {self.what} (nor {self.names_are}: {', '.join(names)})")
+        InputFile(self.what).convert(spec, param, ctx)
         return spec
 
 
-class ExperimentSource(_Checked):
-    """A preset name (when no such file exists) or an experiment file."""
+def _preset_names() -> list[str]:
+    from ..experiment import preset_names  # the experiment package only when an experiment is named
 
-    name = "experiment"
-
-    def convert(self, value: Any, param, ctx) -> str:
-        from ..experiment import preset_names
-
-        spec = str(value)
-        if not Path(spec).exists() and spec in preset_names():
-            return spec
-        if not Path(spec).exists():
-            self.refuse(f"{spec}: no such experiment file (nor a preset: {', '.join(preset_names())})")
-        InputFile("experiment file").convert(spec, param, ctx)
-        return spec
+    return preset_names()
 
 
 class StorePath(_Checked):
@@ -327,10 +319,10 @@ SEED = Integer(0, MAX_SEED, "a seed")
 NOISE = Number(0.0, what="a noise level w")
 DISTANCE = DistanceRange()
 WORKERS = Integer(1, MAX_WORKERS, "a positive integer")
-PROGRAM = ProgramSource()
+PROGRAM = NameOrFile("program file", "a reference strategy", strategies.names)
 STORE = StorePath()
 CONFIG = InputFile("config file")
-EXPERIMENT = ExperimentSource()
+EXPERIMENT = NameOrFile("experiment file", "a preset", _preset_names)
 DIRECTORY = OutputDirectory()
 PNG = OutputFile(".png")
 ASSIGNMENT = Assignment()
