@@ -188,3 +188,20 @@ def test_two_coordinators_started_a_second_apart_on_one_store_both_end_and_store
         conn.close()
     assert len(keys) == len(set(keys)) == len(tiny().runs())
     assert snapshot(db) == _reference(tmp_path)
+
+
+def test_a_truncated_store_is_refused_in_one_line_and_left_as_it_is(tmp_path, capsys):
+    from monitorgp.cli import run
+
+    with Store.open(tmp_path / "whole.db") as store:
+        run_experiment(store, tiny(), SerialExecutor(), checkpoint_every=4)
+    whole = (tmp_path / "whole.db").read_bytes()
+    for fraction in (0.9, 0.5, 0.2):
+        db = tmp_path / f"cut{fraction}.db"
+        db.write_bytes(whole[: int(len(whole) * fraction) // 4096 * 4096])
+        cut = db.read_bytes()
+        for argv in (["status"], ["export", "--out", str(tmp_path / "x")], ["experiment", "quick"], ["judge"]):
+            assert run([*argv, "--db", str(db)]) == 2, argv
+            err = capsys.readouterr().err
+            assert err.count("\n") == 1 and "cannot read as a results database" in err, (fraction, argv, err)
+        assert db.read_bytes() == cut and not (tmp_path / "x").exists()
