@@ -607,7 +607,7 @@ def test_energy_sums_are_exact_only_for_dyadic_costs():
     assert kernel.energy_sums_exact(SimParams().kernel_vector(0.2))
     assert kernel.energy_sums_exact(SimParams(move_cost=0.25, monitor_cost=1e6).kernel_vector(0.2))
     assert not kernel.energy_sums_exact(SimParams(move_cost=0.1).kernel_vector(0.2))
-    assert not kernel.energy_sums_exact(SimParams(monitor_cost=1e12).kernel_vector(0.2))
+    assert not kernel.energy_sums_exact(SimParams(monitor_cost=1e6, step_budget=10_000_000).kernel_vector(0.2))
 
 
 def test_no_compiled_function_calls_a_compiled_function_of_another_module():
