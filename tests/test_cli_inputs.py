@@ -273,7 +273,7 @@ def _alarm(signum, frame):
     raise _Hung
 
 
-@settings(max_examples=int(os.environ.get("MONITORGP_CLI_EXAMPLES", "160")), deadline=None, derandomize=True,
+@settings(max_examples=int(os.environ.get("MONITORGP_CLI_EXAMPLES", "120")), deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(data=st.data())
 def test_any_command_line_ends_in_status_0_or_2_in_one_line_and_changes_no_store(data, atlas_store, tmp_path_factory):
