@@ -1,7 +1,9 @@
 """The ``monitorgp`` command. It parses options, calls the library's layers and prints.
 
 Every user mistake (a bad option value, an unreadable or malformed file, an unusable store)
-ends in one line on stderr, ``monitorgp: error: …``, and exit status 2 — never a traceback.
+ends in one line on stderr, ``monitorgp: error: …``, and exit status 2 — never a traceback. Work
+that cannot go on for a reason outside the command line (a Dask scheduler lost mid-experiment)
+ends the same way with exit status 1; what was stored is kept, and the same command resumes.
 Commands live in one module per concern; importing them registers them on ``app``.
 """
 
@@ -35,10 +37,10 @@ def _root(
 # ----------------------------------------------------------------------------- entry point
 
 
-def _fail(message: str) -> int:
+def _fail(message: str, status: int = 2) -> int:
     one_line = " ".join(str(message).split())
     print(f"monitorgp: error: {one_line}", file=sys.stderr)
-    return 2
+    return status
 
 
 def run(argv: list[str] | None = None) -> int:
@@ -53,6 +55,14 @@ def run(argv: list[str] | None = None) -> int:
     except typer.TyperException as exc:  # usage errors: bad option values, unknown options
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         return _fail(message)
+    except Exception as exc:
+        # A Dask scheduler lost while work was in flight: not the user's mistake, exit status 1.
+        # (Imported here: the experiment package is not needed to start the command line.)
+        from ..experiment import ExecutorLost
+
+        if isinstance(exc, ExecutorLost):
+            return _fail(str(exc), 1)
+        raise
     return result if isinstance(result, int) else 0
 
 

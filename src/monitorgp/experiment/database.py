@@ -14,6 +14,8 @@ import sqlite3
 import time
 from pathlib import Path
 
+from ..files import path_problem
+
 APPLICATION = "monitorgp"
 SCHEMA_VERSION = 2
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -126,8 +128,9 @@ def inspect(path: Path) -> str:
     """'new' (absent or empty file), or 'ours'; raises StoreError for anything else."""
     if not path.exists():
         return "new"
-    if path.is_dir():
-        raise StoreError(f"{path}: is a directory, not a results database")
+    problem = path_problem(path)  # a directory, a FIFO (opening it would block), a device
+    if problem is not None:
+        raise StoreError(f"{path} {problem}, not a results database")
     try:
         with open(path, "rb") as handle:
             head = handle.read(len(SQLITE_MAGIC))
@@ -243,4 +246,7 @@ def sqlite_reason(exc: sqlite3.Error) -> str:
         return "the results database is locked by another process"
     if "readonly" in text or "read-only" in text:
         return "the results database is read-only"
+    if "full" in text:  # SQLITE_FULL: the disk, or a size limit
+        return ("the disk is full: the write in progress was rolled back and everything stored before it is "
+                "kept; free some space and run the same command again to resume")
     return text
