@@ -36,49 +36,43 @@ MAX_WORKERS = 4096
 class _Checked:
     """A parser of one kind of input; called with the text given (or the option's default)."""
 
-    name = "value"
-
     @staticmethod
-    def refuse(message: str, param=None) -> None:
+    def refuse(message: str) -> None:
         raise typer.BadParameter(message)
 
     def __call__(self, value: Any) -> Any:
-        return None if value is None else self.convert(value, None, None)
+        return None if value is None else self.convert(value)
 
-    def convert(self, value: Any, param, ctx) -> Any:  # pragma: no cover - every kind defines it
+    def convert(self, value: Any) -> Any:  # pragma: no cover - every kind defines it
         raise NotImplementedError
 
 
 class Integer(_Checked):
     """An integer from ``least`` to ``most``, written in decimal digits."""
 
-    name = "integer"
-
     def __init__(self, least: int, most: int, what: str = "an integer"):
         self.least, self.most, self.what = least, most, what
         self.expected = (f"{what} of at most {most}" if least == 1 and what == "a positive integer"
                          else f"{what} from {least} to {most}")
 
-    def convert(self, value: Any, param, ctx) -> int:
+    def convert(self, value: Any) -> int:
         if isinstance(value, bool):
-            self.refuse(f"expected {self.expected}, got {value!r}", param)
+            self.refuse(f"expected {self.expected}, got {value!r}")
         if isinstance(value, int):
             number = value
         else:
             text = str(value).strip()
             # Digits only, and few enough: int() of a 100 000-digit string is slow and refused.
             if not re.fullmatch(r"[+-]?[0-9]{1,30}", text):
-                self.refuse(f"expected {self.expected}, got {_shown(value)}", param)
+                self.refuse(f"expected {self.expected}, got {_shown(value)}")
             number = int(text)
         if not self.least <= number <= self.most:
-            self.refuse(f"expected {self.expected}, got {number}", param)
+            self.refuse(f"expected {self.expected}, got {number}")
         return number
 
 
 class Number(_Checked):
     """A finite number ≥ ``least`` (and ≤ ``most`` if given)."""
-
-    name = "number"
 
     def __init__(self, least: float = 0.0, most: float | None = None, what: str = "a number"):
         self.least, self.most, self.what = least, most, what
@@ -88,15 +82,15 @@ class Number(_Checked):
             return f"{self.what} of at least {self.least:g}"
         return f"{self.what} from {self.least:g} to {self.most:g}"
 
-    def convert(self, value: Any, param, ctx) -> float:
+    def convert(self, value: Any) -> float:
         if isinstance(value, bool):
-            self.refuse(f"expected {self._expected()}, got {value!r}", param)
+            self.refuse(f"expected {self._expected()}, got {value!r}")
         try:
             number = float(value)
         except (TypeError, ValueError, OverflowError):
-            self.refuse(f"expected {self._expected()}, got {_shown(value)}", param)
+            self.refuse(f"expected {self._expected()}, got {_shown(value)}")
         if not math.isfinite(number) or number < self.least or (self.most is not None and number > self.most):
-            self.refuse(f"expected {self._expected()}, got {_shown(value)}", param)
+            self.refuse(f"expected {self._expected()}, got {_shown(value)}")
         return number
 
 
@@ -105,7 +99,8 @@ _DISTANCE = re.compile(rf"\s*({_NUMBER})\s*(?:-\s*({_NUMBER})\s*)?")
 
 
 class Distances(NamedTuple):
-    """A range of start distances (a one-element tuple type would make typer ask for two words)."""
+    """A range of start distances. (A plain ``tuple[float, float]`` annotation would make typer
+    ask for two words after ``--distance``; a named tuple is one value, parsed from "LO-HI".)"""
 
     lo: float
     hi: float
@@ -114,21 +109,19 @@ class Distances(NamedTuple):
 class DistanceRange(_Checked):
     """``D`` or ``LO-HI``: positive finite distances, LO ≤ HI (the model's bound: :func:`condition`)."""
 
-    name = "distance"
-
-    def convert(self, value: Any, param, ctx) -> Distances:
+    def convert(self, value: Any) -> Distances:
         if isinstance(value, tuple):
             return Distances(*value)
         text = str(value)
         match = _DISTANCE.fullmatch(text)
         if match is None:
-            self.refuse(f"expected D or LO-HI with positive numbers, got {_shown(text)}", param)
+            self.refuse(f"expected D or LO-HI with positive numbers, got {_shown(text)}")
         lo = float(match.group(1))
         hi = float(match.group(2)) if match.group(2) is not None else lo
         if not (math.isfinite(lo) and math.isfinite(hi)) or lo <= 0:
-            self.refuse(f"distances must be positive finite numbers, got {_shown(text)}", param)
+            self.refuse(f"distances must be positive finite numbers, got {_shown(text)}")
         if lo > hi:
-            self.refuse(f"LO must not exceed HI, got {_shown(text)}", param)
+            self.refuse(f"LO must not exceed HI, got {_shown(text)}")
         return Distances(lo, hi)
 
 
@@ -151,12 +144,10 @@ def _existing_problem(path: Path) -> str | None:
 class InputFile(_Checked):
     """An existing regular file of at most ``limit`` bytes (read later with files.read_text)."""
 
-    name = "file"
-
     def __init__(self, what: str = "file", limit: int = MAX_TEXT_BYTES):
         self.what, self.limit = what, limit
 
-    def convert(self, value: Any, param, ctx) -> Path:
+    def convert(self, value: Any) -> Path:
         path = Path(value)
         if not path.exists():
             self.refuse(f"{path}: no such {self.what}")
@@ -175,14 +166,14 @@ class NameOrFile(_Checked):
     def __init__(self, what: str, names_are: str, names):
         self.what, self.names_are, self.names = what, names_are, names  # names: () -> list of names
 
-    def convert(self, value: Any, param, ctx) -> str:
+    def convert(self, value: Any) -> str:
         spec = str(value)
         if not Path(spec).exists():
             names = self.names()
             if spec in names:
                 return spec
             self.refuse(f"{spec}: no such {self.what} (nor {self.names_are}: {', '.join(names)})")
-        InputFile(self.what).convert(spec, param, ctx)
+        InputFile(self.what).convert(spec)
         return spec
 
 
@@ -196,9 +187,7 @@ class StorePath(_Checked):
     """A results database: a regular file, or a path where one can be created (the store checks
     the rest: that it is ours, of our schema, writable)."""
 
-    name = "store"
-
-    def convert(self, value: Any, param, ctx) -> Path:
+    def convert(self, value: Any) -> Path:
         path = Path(value)
         problem = _existing_problem(path)
         if problem is not None:
@@ -210,17 +199,15 @@ class OutputDirectory(_Checked):
     """A directory to write into: an existing directory, or a path whose nearest existing
     ancestor is one (it is created)."""
 
-    name = "directory"
-
-    def convert(self, value: Any, param, ctx) -> Path:
+    def convert(self, value: Any) -> Path:
         path = Path(value)
         if path.exists() and not path.is_dir():
-            self.refuse(f"{path} exists and is not a directory", param)
+            self.refuse(f"{path} exists and is not a directory")
         ancestor = path
         while not ancestor.exists() and ancestor != ancestor.parent:
             ancestor = ancestor.parent
         if ancestor.exists() and not ancestor.is_dir():
-            self.refuse(f"cannot create {path}: {ancestor} is not a directory", param)
+            self.refuse(f"cannot create {path}: {ancestor} is not a directory")
         return path
 
 
@@ -228,54 +215,48 @@ class OutputFile(_Checked):
     """A file to write, ending in ``suffix``, in an existing directory; an existing file at the
     path must be a regular file (it is replaced)."""
 
-    name = "file"
-
     def __init__(self, suffix: str):
         self.suffix = suffix
 
-    def convert(self, value: Any, param, ctx) -> Path:
+    def convert(self, value: Any) -> Path:
         path = Path(value)
         if path.suffix.lower() != self.suffix:
-            self.refuse(f"expected a file name ending in {self.suffix}, got {_shown(str(path))}", param)
+            self.refuse(f"expected a file name ending in {self.suffix}, got {_shown(str(path))}")
         try:
             mode = path.stat().st_mode
         except FileNotFoundError:
             mode = None
         except OSError as exc:
-            self.refuse(f"cannot use {path} ({exc.strerror or exc})", param)
+            self.refuse(f"cannot use {path} ({exc.strerror or exc})")
         if mode is not None and not Path(path).is_file():
-            self.refuse(f"{path} is {file_kind(mode)}", param)
+            self.refuse(f"{path} is {file_kind(mode)}")
         parent = path.parent if str(path.parent) else Path(".")
         if not parent.is_dir():
-            self.refuse(f"directory {parent} does not exist", param)
+            self.refuse(f"directory {parent} does not exist")
         return path
 
 
 class OneOf(_Checked):
     """One of a fixed list of names."""
 
-    name = "name"
-
     def __init__(self, choices):
         self.choices = list(choices)
 
-    def convert(self, value: Any, param, ctx) -> str:
+    def convert(self, value: Any) -> str:
         if value not in self.choices:
             self.refuse(f"expected {' or '.join(self.choices) if len(self.choices) < 3 else 'one of ' + ', '.join(self.choices)}, "
-                        f"got {_shown(value)}", param)
+                        f"got {_shown(value)}")
         return value
 
 
 class Assignment(_Checked):
     """``NAME=VALUE`` (the value is checked by the parameter set it sets)."""
 
-    name = "assignment"
-
-    def convert(self, value: Any, param, ctx) -> str:
+    def convert(self, value: Any) -> str:
         text = str(value)
         name, sep, _ = text.partition("=")
         if not sep or not name.strip():
-            self.refuse(f"expected NAME=VALUE, got {_shown(text)}", param)
+            self.refuse(f"expected NAME=VALUE, got {_shown(text)}")
         return text
 
 
@@ -285,27 +266,23 @@ _HOST = re.compile(r"[A-Za-z0-9_.:\[\]-]{1,253}")
 class SchedulerAddress(_Checked):
     """``local``, or a Dask scheduler's address ``tcp://HOST:PORT``."""
 
-    name = "address"
-
-    def convert(self, value: Any, param, ctx) -> str:
+    def convert(self, value: Any) -> str:
         text = str(value)
         if text == "local":
             return text
         match = re.fullmatch(r"tcp://(.+):([0-9]{1,5})", text)
         if match is None or not _HOST.fullmatch(match.group(1)) or not 1 <= int(match.group(2)) <= 65535:
-            self.refuse(f"expected tcp://HOST:PORT (port 1-65535) or 'local', got {_shown(text)}", param)
+            self.refuse(f"expected tcp://HOST:PORT (port 1-65535) or 'local', got {_shown(text)}")
         return text
 
 
 class Interface(_Checked):
     """A network interface to listen on: a host name or an IP address."""
 
-    name = "host"
-
-    def convert(self, value: Any, param, ctx) -> str:
+    def convert(self, value: Any) -> str:
         text = str(value)
         if not _HOST.fullmatch(text):
-            self.refuse(f"expected a host name or an IP address, got {_shown(text)}", param)
+            self.refuse(f"expected a host name or an IP address, got {_shown(text)}")
         return text
 
 
