@@ -63,19 +63,20 @@ def _free_port() -> int:
 
 
 def _start_cluster(port: int, env: dict) -> tuple[subprocess.Popen, subprocess.Popen]:
-    """A scheduler and two single-threaded workers, each in a process group of its own."""
+    """A scheduler and a single-threaded worker, each in a process group of its own (one worker:
+    each new worker process compiles the kernel once, and one is enough to lose a scheduler)."""
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env, "start_new_session": True}
     scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
                                   "--port", str(port), "--no-dashboard"], **quiet)
     workers = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", f"tcp://127.0.0.1:{port}",
-                                "--nthreads", "1", "--nworkers", "2", "--no-dashboard"], **quiet)
+                                "--nthreads", "1", "--nworkers", "1", "--no-dashboard"], **quiet)
     from distributed import Client
 
     deadline = time.time() + 60
-    while True:  # until the scheduler answers and both workers joined it
+    while True:  # until the scheduler answers and the worker joined it
         try:
             with Client(f"tcp://127.0.0.1:{port}", timeout=5) as client:
-                client.wait_for_workers(2, timeout=30)
+                client.wait_for_workers(1, timeout=30)
             return scheduler, workers
         except OSError:
             if time.time() > deadline:
