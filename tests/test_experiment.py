@@ -440,9 +440,11 @@ def test_an_unreachable_scheduler_is_reported_and_nothing_is_written(tmp_path):
 
 def test_the_quick_preset_learns_in_every_cell(tmp_path):
     db = tmp_path / "quick.db"
-    done = subprocess.run(command("reproduce", "--quick", "--db", str(db), "--workers", "2"),
+    done = subprocess.run(command("reproduce", "--quick", "--db", str(db), "--workers", "2",
+                                  "--out", str(tmp_path / "report")),  # not into the working directory
                           capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr
+    assert (tmp_path / "report" / "report.html").is_file()
     from monitorgp.studies.summary import select_experiment, summarize
 
     with Store.open(db, readonly=True) as store:
