@@ -113,7 +113,9 @@ def resolve_parameters(
         ga_values: dict = {}
         sim_values: dict = {}
         for item in sets:
-            name, _, value = item.partition("=")  # inputs.ASSIGNMENT checked the form
+            name, sep, value = item.partition("=")
+            if not sep or not name.strip():  # the option's parser refuses these; other callers may not
+                raise UserError(f"--set: expected NAME=VALUE, got {item!r}")
             name = name.strip()
             if name.startswith("sim."):
                 sim_values[name[4:]] = parse_scalar(value)
