@@ -146,9 +146,9 @@ class DaskExecutor:
             raise self._lost(exc) from None
         return {tasks[future] for future in done}
 
-    def _lost(self, exc: BaseException | None) -> ExecutorLost:
-        text = "" if exc is None else " ".join(str(exc).split())
-        if exc is None or "connection" in text.lower() or isinstance(exc, OSError | TimeoutError) \
+    def _lost(self, exc: BaseException) -> ExecutorLost:
+        text = " ".join(str(exc).split())
+        if "connection" in text.lower() or "cancelled" in text.lower() or isinstance(exc, OSError | TimeoutError) \
                 or type(exc).__name__ in ("CommClosedError", "CancelledError", "FuturesCancelledError"):
             reason = "the connection to it was lost"
         else:
