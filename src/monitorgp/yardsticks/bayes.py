@@ -106,6 +106,8 @@ class BayesPolicy:
             self.table = bayes_kernel.gauss_table(self.m, self.mu_step, n_mu, self.log_sd, 200, 1e-6)
         else:
             self.table = np.zeros((2, 2))  # unused: with w = 0 the first reading ends the uncertainty
+        self._prior_key = self.prior.tobytes()
+        self._first: tuple[int, bool, float] | None = None  # the decision on the prior, once made
 
     def candidates(self, belief: np.ndarray) -> np.ndarray:
         """Moves worth considering before a reading: to quantiles of the belief, and fractions of them."""
@@ -118,7 +120,19 @@ class BayesPolicy:
         return np.array(sorted(out), dtype=np.int64)
 
     def decide(self, belief: np.ndarray) -> tuple[int, bool, float]:
-        """(steps to move, read afterwards?, expected value of the rest of the trial)."""
+        """(steps to move, read afterwards?, expected value of the rest of the trial).
+
+        A decision is a function of the belief alone, and every trial begins with the prior: its
+        first decision is made once (kept by the belief's bytes, so only an identical belief
+        shares it)."""
+        key = belief.tobytes()
+        if key == self._prior_key:
+            if self._first is None:
+                self._first = self._decide(belief)
+            return self._first
+        return self._decide(belief)
+
+    def _decide(self, belief: np.ndarray) -> tuple[int, bool, float]:
         k, read, value = bayes_kernel.decide(belief, self.grid, self.cells_per_step, self.m, self.candidates(belief),
                                              self.table, self.mu_step, self.log_sd, self.nodes)
         return int(k), bool(read), float(value)
@@ -129,7 +143,7 @@ class BayesPolicy:
             post = np.zeros_like(belief)
             post[min(len(belief) - 1, int(reading / self.resolution))] = 1.0
             return post
-        like = np.array([bayes_kernel.likelihood(reading, r, self.noise) for r in self.grid])
+        like = bayes_kernel.likelihoods(reading, self.grid, self.noise)
         post = belief * like
         total = post.sum()
         return post / total if total > 0 else belief

@@ -11,6 +11,10 @@ Every compiled function of the policy lives in this one file, on purpose: numba'
 keeps the compiled code of its callees; a callee in another file could be edited and its callers
 would go on loading the old code from the cache.
 
+The code is written in loops over scalars, not numpy's array expressions (``a /= x``, ``a.max()``):
+the same numbers, and it compiles in a fraction of the time (each array expression makes numba
+compile a broadcasting kernel of its own), which a fresh installation waits for.
+
 Most functions take the problem as one vector m = (w, step, move_cost, monitor_cost, closeness,
 scale, hit_penalty), :meth:`.bayes.Model.vector`.
 """
@@ -49,6 +53,15 @@ def likelihood(z, r, w):
 
 
 @njit(cache=True)
+def likelihoods(z, grid, w):
+    """:func:`likelihood` of reading z at every distance of the grid."""
+    out = np.empty(grid.shape[0])
+    for i in range(grid.shape[0]):
+        out[i] = likelihood(z, grid[i], w)
+    return out
+
+
+@njit(cache=True)
 def _hit_value(i, cells_per_step, m):
     """Value of a trial whose distance lies in cell i when the robot walks into the obstacle."""
     return m[4] - m[6] - m[2] * (i // cells_per_step + 1)
@@ -84,6 +97,16 @@ def _stop_values(belief, grid, cells_per_step, m, decay):
         alive = closeness * e_suffix[first] * math.exp(k * step / scale) - move_cost * k * p_suffix[first]
         out[k] = alive + hit_prefix[first]
     return out
+
+
+@njit(cache=True)
+def _largest(values):
+    """(index, value) of the largest of ``values``, the first on a tie (np.argmax, and .max())."""
+    best = 0
+    for i in range(1, values.shape[0]):
+        if values[i] > values[best]:
+            best = i
+    return best, values[best]
 
 
 @njit(cache=True)
@@ -133,11 +156,15 @@ def _reading_nodes(belief, grid, w, count):
             posteriors[j, i] = p
             total += p
         if total > 0.0:
-            posteriors[j, lo:hi] /= total
+            for i in range(lo, hi):
+                posteriors[j, i] /= total
         weights[j] = total if j == 0 else total * width
-    s = weights.sum()
+    s = 0.0
+    for j in range(count + 1):
+        s += weights[j]
     if s > 0.0:
-        weights /= s
+        for j in range(count + 1):
+            weights[j] /= s
     return z, weights, posteriors
 
 
@@ -225,10 +252,13 @@ def gauss_table(m, mu_step, n_mu, log_sd, iterations, tolerance):
     for i in range(n_mu):
         for j in range(n_sd):
             stops[i, j] = _gauss_stop(i * mu_step, math.exp(log_sd[j]), m)
-    table = stops.copy()
+    table = np.empty((n_mu, n_sd))
+    for i in range(n_mu):
+        for j in range(n_sd):
+            table[i, j] = stops[i, j]
     for _ in range(iterations):
         change = 0.0
-        new = np.empty_like(table)
+        new = np.empty((n_mu, n_sd))
         for i in range(n_mu):
             for j in range(n_sd):
                 new[i, j] = max(table[i, j], _gauss_backup(i * mu_step, math.exp(log_sd[j]), m, table, mu_step,
@@ -298,7 +328,7 @@ def _read_value(belief, grid, cells_per_step, k, m, table, mu_step, log_sd, node
             var = (grid[1] - grid[0]) ** 2 / 12.0
             for i in range(lo, hi):
                 var += posteriors[j, i] * (grid[i] - mean) ** 2
-            cont = max(_stop_values(posteriors[j], grid, cells_per_step, m, decay).max(),
+            cont = max(_largest(_stop_values(posteriors[j], grid, cells_per_step, m, decay))[1],
                        _interp(table, mu_step, log_sd, mean, math.sqrt(var)))
             expected += weights[j] * cont
     return hit + alive * (expected - monitor_cost - move_cost * k)
@@ -309,9 +339,7 @@ def decide(belief, grid, cells_per_step, m, candidates, table, mu_step, log_sd, 
     """(k, read?, value): the best "move k, then stop" over every k, or "move k, then read"
     over the ``candidates`` k if one is better."""
     decay = _decay(grid, m)
-    stops = _stop_values(belief, grid, cells_per_step, m, decay)
-    best_k = int(np.argmax(stops))
-    best = stops[best_k]
+    best_k, best = _largest(_stop_values(belief, grid, cells_per_step, m, decay))
     read = False
     for c in range(candidates.shape[0]):
         value = _read_value(belief, grid, cells_per_step, candidates[c], m, table, mu_step, log_sd, nodes, decay)
@@ -333,7 +361,7 @@ def relaxed_value(belief, grid, cells_per_step, m, nodes):
     for i in range(g):
         known[i] = _known_value(grid[i], m)
     decay = _decay(grid, m)
-    best = _stop_values(belief, grid, cells_per_step, m, decay).max()
+    best = _largest(_stop_values(belief, grid, cells_per_step, m, decay))[1]
     k_max = g // cells_per_step
     for k in range(k_max + 1):
         first = min(g, k * cells_per_step)
@@ -357,7 +385,7 @@ def relaxed_value(belief, grid, cells_per_step, m, nodes):
                 post = posteriors[j]
                 lo, hi = _support(post)
                 stops = _stop_values(post, grid, cells_per_step, m, decay)
-                cont = stops.max()
+                cont = _largest(stops)[1]
                 for k2 in range(stops.shape[0]):
                     f2 = min(g, k2 * cells_per_step)
                     v = 0.0
