@@ -11,6 +11,7 @@ from conftest import ops, program, run
 from monitorgp.language import parse_program, random_batch
 from monitorgp.sim import (
     DEFAULT_PARAMS,
+    MEASURE_NAMES,
     SMALL_OBSTACLE,
     SimParams,
     evaluate,
@@ -416,6 +417,61 @@ def test_same_seed_same_trials_and_streams_are_prefix_stable():
     assert not np.array_equal(a.normals, c.normals)
 
 
+@pytest.mark.parametrize("seed", [0, 5, 2**32 - 1, 2**32, 2**40 + 7, 2**63 - 1])
+def test_pairs_and_noise_are_numpys_draws_from_each_pairs_seed_sequence(seed):
+    """The seeding done for all pairs at once (world.generator_states) is numpy's SeedSequence and
+    PCG64 seeding word for word: every pair and every reading error is what a generator made
+    from the pair's own SeedSequence draws, on seeds of one and two words, streams and offsets."""
+    from monitorgp.sim import world
+
+    for domain, stream, first in ((1, 0, 0), (2, 3, 17), (2, 1_000_370, 4999)):
+        states = world.generator_states(seed, domain, stream, first, 12)
+        for k, (value, increment) in enumerate(states):
+            expected = np.random.PCG64(np.random.SeedSequence([seed, domain, stream, first + k])).state["state"]
+            assert (value, increment) == (expected["state"], expected["inc"])
+    trials = make_trials(seed, 6, (1, 4), 0.5, stream=2, first=40)
+    for i in range(6):
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 1, 2, 40 + i]))
+        distance, face, heading = rng.uniform(1, 4), rng.integers(0, 4), rng.integers(0, 8)
+        assert trials.pairs.start_distance[i] == distance and trials.pairs.heading[i] == heading
+        assert trials.pairs.goal_direction[i] == (2 * face + 4) % 8
+        errors = np.random.default_rng(np.random.SeedSequence([seed, 2, 2, 40 + i])).standard_normal(1000)
+        assert np.array_equal(trials.normals[i], errors[: trials.normals.shape[1]])
+        assert np.array_equal(trials.rows(i, i + 1).widened().normals[0], errors)
+
+
+@pytest.mark.parametrize("noise", [2.0, 0.0])
+def test_a_trial_that_reads_more_often_than_its_first_errors_reads_the_same_numbers(noise):
+    """Trials are drawn with the errors of their first readings only; a trial that reads more (a
+    program that reads 100 times from where it stands) has its errors drawn in full when it needs
+    them, and every measure is what the full table gives, in evaluate, trace and the policy hook.
+    Without noise no error is needed, however often it reads."""
+    from monitorgp.sim import NOISE_WIDTH, run_policy, trace
+
+    genome = parse_program(program("SETCOURSEGOAL; LOOP 10 TIMES; LOOP 10 TIMES; MONITOR EVA 3; NOP"))
+    drawn = make_trials(4, 8, (3, 9), noise)
+    assert not drawn.complete and drawn.normals.shape[1] == NOISE_WIDTH
+    full = fixed_trials(drawn.pairs, noise, make_trials(4, 8, (3, 9), noise).widened().normals)
+    expected = evaluate(genome, full).measures
+    assert (expected[0, :, MEASURE_NAMES.index("readings")] == 100).all()
+    assert np.array_equal(evaluate(genome, drawn).measures, expected)
+    # widened where it is held when a reading needed it: the next evaluation reads the full table
+    assert drawn.complete == (noise > 0)
+    again = make_trials(4, 8, (3, 9), noise)
+    assert [t.measures for t in trace(genome, again)] == [t.measures for t in trace(genome, full)]
+
+    class ReadsOften:
+        def start(self, goal_direction):
+            self.left = 100
+
+        def act(self, observation):
+            self.left -= 1
+            return "SETCOURSEGOAL" if self.left == 99 else "MONITOR" if self.left > 0 else "STOP"
+
+    assert ([t.measures for t in run_policy(ReadsOften(), make_trials(4, 8, (3, 9), noise), record=False)]
+            == [t.measures for t in run_policy(ReadsOften(), full, record=False)])
+
+
 def test_train_and_test_streams_differ():
     from monitorgp.sim import TEST_STREAM
 
@@ -566,6 +622,34 @@ REPEATING = [
     # a straight run of MOVEs inside repeated passes, and the reached flag's handler
     "MAIN:\n  SETCOURSEGOAL\n  ENABLE EVA 0\n  LOOP 9 TIMES\n  LOOP 9 TIMES\n  NOP\n  LOOP 3 TIMES\n  MOVE\n"
     "EVA 0 HANDLER:\n  DISABLE EVA 0\n",
+    # readings that draw no noise: pressing on the obstacle and reading 0 there, with the reading's
+    # interrupt on (it fires once, then EVA 3 no longer changes)
+    "MAIN:\n  SETCOURSEGOAL\n  ENABLE EVA 3\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  MOVE\n"
+    "  MONITOR EVA 3\nEVA 3 HANDLER:\n  NOP\n",
+    # walking away from the obstacle, reading the sensor's range (nothing ahead) at every pass
+    "MAIN:\n  SETCOURSEGOAL\n  TURNLEFT\n  TURNLEFT\n  TURNLEFT\n  TURNLEFT\n  MONITOR EVA 3\n  LOOP 10 TIMES\n"
+    "  LOOP 10 TIMES\n  MONITOR EVA 3\n  MOVE\n  MOVE\n",
+    # walking diagonally past the obstacle while reading: its ray may see the obstacle before it
+    # is passed, so only some passes repeat
+    "MAIN:\n  SETCOURSEGOAL\n  TURNLEFT\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  MOVE\n  MONITOR EVA 3\n",
+    # readings from a still robot, exact only where they draw no noise (w = 0 or contact)
+    "MAIN:\n  SETCOURSEGOAL\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  MONITOR EVA 3\n  LOOP EVA 3 TIMES\n  NOP\n",
+    # a pass that turns and turns back, still (pressing) or moving, with a handler that turns
+    "MAIN:\n  SETCOURSEGOAL\n  ENABLE EVA 3\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  MOVE\n  TURNLEFT\n  MONITOR EVA 3\n"
+    "  TURNRIGHT\n  SETCOURSEGOAL\nEVA 3 HANDLER:\n  TURNRIGHT\n  MOVE\n  TURNLEFT\n",
+    # a turn that is a loop's whole body, its count from a reading, inside other loops
+    "MAIN:\n  SETCOURSEGOAL\n  LOOP 5 TIMES\n  MONITOR EVA 3\n  LOOP EVA 3 TIMES\n  MOVE\n  LOOP EVA 3 TIMES\n"
+    "  TURNLEFT\n",
+    # a PR loop whose first pass uses the reading's units (compared from the first pass on)
+    "MAIN:\n  SETCOURSEGOAL\n  LOOP 4 TIMES\n  MONITOR EVA 3\n  LOOP EVA 3 TIMES\n  NOP\n  MOVE\n  MOVE\n",
+    # PR with no stop: once a reading is below one unit the robot stands still, reading on, and
+    # near the obstacle a noisy reading is often clamped at 0 twice in a row (still noise drawn)
+    "MAIN:\n  SETCOURSEGOAL\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  MONITOR EVA 3\n  LOOP EVA 3 TIMES\n  LOOP 4 TIMES\n"
+    "  MOVE\n",
+    # walking away inside a PR loop: each pass's reading leaves units the next pass's MOVE takes,
+    # and the first pass began with none
+    "MAIN:\n  SETCOURSEGOAL\n  TURNLEFT\n  TURNLEFT\n  TURNLEFT\n  TURNLEFT\n  MONITOR EVA 3\n  LOOP EVA 3 TIMES\n"
+    "  MOVE\n  LOOP 10 TIMES\n  MOVE\n  MONITOR EVA 3\n",
 ]
 
 
@@ -576,9 +660,67 @@ def test_repeated_passes_agree_with_the_command_by_command_path(text, budget):
     for model in (SimParams(step_budget=budget), SimParams(step_budget=budget, obstacle_size=1.0, goal_spread=0.0),
                   SimParams(step_budget=budget, move_cost=0.3, monitor_cost=0.7)):
         # the paper's ranges, and a range and noise outside them
-        for distance, noise in (((1, 4), 0.2), ((2, 10), 0.2), ((15, 18), 0.2), ((6, 13), 2.0)):
+        for distance, noise in (((1, 4), 0.2), ((2, 10), 0.2), ((15, 18), 0.2), ((6, 13), 2.0), ((0.5, 9), 0.0)):
             trials = make_trials(7, 8, distance, noise, model)
             assert np.array_equal(evaluate(genome, trials, model).measures[0], _trace_measures(genome, trials, model))
+
+
+# Loop programs drawn at random from the commands the fast paths treat apart: readings, turns and
+# SETCOURSEGOAL inside loops, handlers that turn and move, switches.
+_LOOP_BODY = (["MOVE"] * 5 + ["MONITOR EVA 3"] * 3 + ["SETCOURSEGOAL"] * 2 + ["ENABLE EVA 3"] * 3
+              + ["TURNLEFT", "TURNRIGHT", "NOP", "ENABLE EVA {e}", "DISABLE EVA {e}", "LOOP {k} TIMES"] * 2
+              + ["IF EVA 3 <= {c} THEN STOP", "LOOP EVA 3 TIMES", "MONITOR EVA 1", "IF EVA 1 <= 0.0 THEN STOP"])
+_HANDLER_BODY = (["MOVE"] * 3 + ["TURNLEFT", "TURNRIGHT", "TURNLEFT", "SETCOURSEGOAL", "MONITOR EVA 3", "NOP",
+                                 "ENABLE EVA 3", "DISABLE EVA 3", "IF EVA 3 <= {c} THEN STOP", "LOOP {k} TIMES",
+                                 "LOOP EVA 3 TIMES"])
+
+
+def _loop_program(rng) -> str:
+    def command(pool):
+        return str(rng.choice(pool)).format(c=round(float(rng.uniform(0, 4)), 1), k=int(rng.integers(1, 11)),
+                                            e=int(rng.choice([0, 1, 3])))
+
+    lines = ["MAIN:"] + ["  " + command(["TURNLEFT", "TURNRIGHT", "SETCOURSEGOAL", "ENABLE EVA 3", "MOVE",
+                                          "MONITOR EVA 3"]) for _ in range(rng.integers(0, 4))]
+    for _ in range(rng.integers(1, 4)):
+        lines.append(f"  LOOP {int(rng.integers(2, 11))} TIMES")
+        lines += ["  " + command(_LOOP_BODY) for _ in range(rng.integers(1, 6))]
+    for eva, chance in ((3, 0.8), (1, 0.3), (0, 0.3)):
+        if rng.random() < chance:
+            lines += [f"EVA {eva} HANDLER:"] + ["  " + command(_HANDLER_BODY) for _ in range(rng.integers(1, 5))]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_fast_paths_agree_with_the_command_by_command_path_on_random_loop_programs(seed):
+    """Programs that loop over readings, turns and handlers, on both models, noise-free and noisy,
+    with budgets that bind: evaluate() multiplies out the passes that repeat, trace() runs every
+    command. (Each case of an exact shortcut is met by some program here: a wrong one is found.)"""
+    rng = np.random.default_rng(seed)
+    texts = [_loop_program(rng) for _ in range(60)]
+    genomes = [parse_program(text) for text in texts]
+    big = seed % 2 == 0
+    params = SimParams(step_budget=[1000, 333, 1000][seed % 3], obstacle_size=10.0 if big else 1.0,
+                       goal_spread=0.5 if big else 0.0)
+    noise = [0.0, 0.2, 0.0, 1.0, 0.0, 5.0][seed]
+    trials = make_trials(seed, 5, [(1, 6), (0.3, 3), (4, 12), (2, 5), (9, 15), (1, 3)][seed], noise, params)
+    fast = evaluate(genomes, trials, params).measures
+    for i, genome in enumerate(genomes):
+        assert np.array_equal(fast[i], _trace_measures(genome, trials, params)), texts[i]
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.5])
+def test_a_reading_beyond_the_sensors_range_is_not_taken_for_nothing_ahead(noise):
+    """Walking diagonally towards the face with a short-range sensor: the first readings are the
+    range (the obstacle is ahead, but farther), later ones are not; the passes whose readings
+    are the range must not be taken to repeat."""
+    params = SimParams(sensor_range=2.5)
+    genome = parse_program("MAIN:\n  SETCOURSEGOAL\n  TURNLEFT\n  LOOP 10 TIMES\n  LOOP 10 TIMES\n  MONITOR EVA 3\n"
+                           "  IF EVA 3 <= 2.0 THEN STOP\n  MOVE\n")
+    trials = make_trials(3, 12, (1.5, 2.4), noise, params)
+    traced = _trace_measures(genome, trials, params)
+    assert (traced[:, MEASURE_NAMES.index("end_reason")] == 1).all()  # each stopped when it read 2 or less
+    assert np.array_equal(evaluate(genome, trials, params).measures[0], traced)
 
 
 def test_repeated_passes_agree_on_an_evolved_population():

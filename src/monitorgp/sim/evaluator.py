@@ -1,13 +1,15 @@
 """The evaluator's Python API: genomes × trials → fitness and per-trial measures, and traces.
 
-``evaluate`` is pure (no I/O, no global state besides numba's thread count, which cannot change
+``evaluate`` is pure (no I/O, no global state besides the default thread count, which cannot change
 results): the same genomes and trials always give the same numbers.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
@@ -60,21 +62,73 @@ def as_batch(genomes: GenomeBatch | Genome | Sequence[Genome]) -> GenomeBatch:
 
 @contextmanager
 def thread_count(threads: int | None):
-    """Run the compiled evaluator on ``threads`` threads (None: leave numba's setting)."""
-    if threads is None or numba.config.DISABLE_JIT:
-        yield
-        return
-    before = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    """Run the compiled evaluator on ``threads`` threads by default within the block (None: leave
+    the setting as it is; it starts at numba's thread count, NUMBA_NUM_THREADS)."""
+    global _default_threads
+    before = _default_threads
+    if threads is not None:
+        _default_threads = max(1, int(threads))
     try:
         yield
     finally:
-        numba.set_num_threads(before)
+        _default_threads = before
+
+
+#: The evaluator's threads when a call names none (thread_count changes it).
+_default_threads = max(1, numba.config.NUMBA_NUM_THREADS)
+#: Genomes per piece of a batch shared among threads: enough to spread a piece's working arrays,
+#: few enough that the threads finish together.
+PIECE = 16
+_pool: tuple[ThreadPoolExecutor, int] | None = None  # (the pool, its threads)
+_pool_lock = threading.Lock()
+
+
+def _threads_pool(threads: int) -> ThreadPoolExecutor:
+    """The process's pool of evaluator threads, grown to ``threads`` as needed."""
+    global _pool
+    with _pool_lock:
+        if _pool is None or _pool[1] < threads:
+            if _pool is not None:
+                _pool[0].shutdown(wait=False)
+            _pool = (ThreadPoolExecutor(max_workers=threads, thread_name_prefix="monitorgp-evaluator"), threads)
+        return _pool[0]
+
+
+def _run_kernel(inputs: tuple, measures: np.ndarray, threads: int | None) -> np.ndarray:
+    """Each genome's mean fitness (and every measure) of the batch, on ``threads`` threads.
+
+    The compiled kernel releases the GIL; the batch is cut into pieces that the threads take in
+    turn, so a slow genome holds up only its own piece.
+    """
+    program, world, kp = inputs
+    count = program[0].shape[0]
+    fitness = np.empty(count)
+    threads = min(_default_threads if threads is None else max(1, int(threads)), -(-count // PIECE))
+    if threads <= 1 or numba.config.DISABLE_JIT:
+        kernel.evaluate_genomes(program, world, kp, measures, fitness, 0, count)
+        return fitness
+    pieces = iter(range(0, count, PIECE))
+    lock = threading.Lock()
+
+    def work() -> None:
+        while True:
+            with lock:
+                first = next(pieces, None)
+            if first is None:
+                return
+            kernel.evaluate_genomes(program, world, kp, measures, fitness, first, min(count, first + PIECE))
+
+    pool = _threads_pool(threads - 1)
+    helpers = [pool.submit(work) for _ in range(threads - 1)]
+    work()  # this thread takes pieces too
+    for helper in helpers:
+        helper.result()
+    return fitness
 
 
 def _kernel_inputs(batch: GenomeBatch, trials: Trials, params: SimParams) -> tuple:
     """(program, world, kernel parameters): the argument tuples of the compiled kernel."""
-    if trials.normals.shape[1] < params.step_budget:
+    if trials.complete and trials.normals.shape[1] < params.step_budget:
         raise ValueError("the trials' noise table is shorter than the step budget")
     d = decode(batch, params.language)
     pairs = trials.pairs
@@ -101,11 +155,18 @@ def evaluate(
     batch = as_batch(genomes)
     _check_table(f"the measures of {len(batch)} genomes on {len(trials)} trials", len(batch) * len(trials)
                  * len(MEASURE_NAMES), "evaluate fewer at a time, or ask only for mean_fitness")
-    inputs = _kernel_inputs(batch, trials, params)
     measures = np.empty((len(batch), len(trials), len(MEASURE_NAMES)))  # the kernel fills all
-    with thread_count(threads):
-        fitness = kernel.evaluate_batch(*inputs, measures)
-    return Evaluation(fitness=fitness, measures=measures)
+    while True:
+        fitness = _run_kernel(_kernel_inputs(batch, trials, params), measures, threads)
+        if not _needs_wider(measures, trials):
+            return Evaluation(fitness=fitness, measures=measures)
+        trials = trials.widened()
+
+
+def _needs_wider(measures: np.ndarray, trials: Trials) -> bool:
+    """Whether a trial stopped for a reading error its noise table does not hold yet (the
+    evaluation is then done again on the table drawn in full: the same numbers, more of them)."""
+    return not trials.complete and bool((measures[..., kernel.M_END_REASON] == kernel.END_WIDER).any())
 
 
 def mean_fitness(
@@ -176,11 +237,19 @@ def trace(
     count = len(trials)
     _check_table(f"the trace of {count} trials", count * params.step_budget * len(kernel.TRACE_NAMES),
                  "trace fewer trials at a time")
-    inputs = _kernel_inputs(batch, trials, params)
     measures = np.zeros((1, count, len(MEASURE_NAMES)))
     traces = np.zeros((count, params.step_budget, len(kernel.TRACE_NAMES)))
     event_counts = np.zeros(count, dtype=np.int64)
-    kernel.trace_genome(*inputs, measures, traces, event_counts)
+    program, world, kp = _kernel_inputs(batch, trials, params)
+    # The kernel's own function for a genome's trials, compiled with a trace (and taking no fast
+    # path: a trace shows every command).
+    kernel.run_genome(0, program, world, kp, False, measures, traces, event_counts,
+                      kernel.scratch_arrays(program[0].shape[1] + 1))
+    if _needs_wider(measures, trials):
+        trials = trials.widened()
+        program, world, kp = _kernel_inputs(batch, trials, params)
+        kernel.run_genome(0, program, world, kp, False, measures, traces, event_counts,
+                          kernel.scratch_arrays(program[0].shape[1] + 1))
     canon = params.language.canonical_commands(genome.commands)
     texts = [format_command(*c, params.language) for c in canon]
     return [_trial(trials, t, first + t, measures[0, t], _events(traces[t, : event_counts[t]], canon, texts))

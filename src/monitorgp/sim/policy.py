@@ -84,6 +84,8 @@ def run_policy(policy: Policy, trials: Trials, params: SimParams = DEFAULT_PARAM
                 heading = goal_direction
                 energy += params.setcourse_cost
             elif action == MONITOR:
+                if readings >= trials.normals.shape[1]:
+                    trials.widened()  # this reading's error is not drawn yet
                 reading = float(kernel.range_reading(x, y, heading, half, params.sensor_range, trials.noise,
                                                      trials.normals[t, readings]))
                 readings += 1

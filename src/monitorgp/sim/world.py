@@ -11,11 +11,19 @@ Randomness. Every draw is a pure function of explicit integers: pair i of a stre
 ``SeedSequence([seed, NOISE, noise_stream, i])``. The k-th reading of trial i therefore uses the
 k-th standard normal of its own stream, whatever order trials or genomes are evaluated in, and
 asking for more pairs only appends pairs.
+
+Drawing. A SeedSequence and a generator per pair cost more than the draws themselves, so the
+seeding is done here for all pairs at once (:func:`generator_states`: numpy's SeedSequence
+hashing and PCG64 seeding, word for word, checked against numpy in tests/test_simulator.py), and
+one generator set to each pair's state draws exactly what ``default_rng(SeedSequence(...))``
+would. A trial's reading errors are drawn for its first NOISE_WIDTH readings only, a prefix of
+the same stream; the few trials that read more are drawn again in full when a reading needs it
+(:meth:`Trials.widened`), with the same numbers.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -58,15 +66,56 @@ class Pairs:
 
 
 @dataclass(frozen=True)
+class NoiseSource:
+    """Where a table of reading errors was drawn from, to draw it wider: its seed, noise stream,
+    first trial and the step budget (a trial never reads more often)."""
+
+    seed: int
+    noise_stream: int
+    first: int
+    budget: int
+
+
+@dataclass(frozen=True)
 class Trials:
-    """Pairs plus the sensor noise level w and each trial's row of standard normals."""
+    """Pairs plus the sensor noise level w and each trial's row of standard normals.
+
+    ``normals[i, k]`` is the k-th reading error of trial i. A table drawn from a noise stream may
+    hold only its first readings' errors (``source`` says how to draw the rest: the evaluator
+    asks for :meth:`widened` when a trial reads more often); one given by hand (``source``
+    None) holds a row for every step.
+    """
 
     pairs: Pairs
     noise: float  # w: a reading's variance is w times the true distance
-    normals: np.ndarray  # (trials, step_budget): the k-th reading of trial i uses normals[i, k]
+    normals: np.ndarray  # (trials, width): width the step budget, or fewer with a source
+    source: NoiseSource | None = None
 
     def __len__(self) -> int:
         return len(self.pairs)
+
+    @property
+    def complete(self) -> bool:
+        """Whether the table holds an error for every reading a trial can take."""
+        return self.source is None or self.normals.shape[1] >= self.source.budget
+
+    def widened(self) -> Trials:
+        """These trials with every reading's error (the same numbers, more of them). The wider
+        table replaces this one's, so whoever holds these trials reads it from now on."""
+        if not self.complete:
+            src = self.source
+            object.__setattr__(self, "normals",
+                               noise_table(src.seed, len(self), src.budget, src.noise_stream, src.first))
+        return self
+
+    def rows(self, start: int, stop: int) -> Trials:
+        """Trials ``start`` … ``stop`` − 1 (views, not copies): the same pairs and readings as
+        drawing them alone (``first=start``), without drawing them again."""
+        p = self.pairs
+        pairs = Pairs(*(getattr(p, f.name)[start:stop] for f in fields(Pairs)))
+        source = None if self.source is None else NoiseSource(
+            self.source.seed, self.source.noise_stream, self.source.first + start, self.source.budget)
+        return Trials(pairs=pairs, noise=self.noise, normals=self.normals[start:stop], source=source)
 
 
 def max_distance(params: SimParams = DEFAULT_PARAMS) -> float:
@@ -123,8 +172,7 @@ def generate_pairs(
         raise ValueError(f"the first pair's index must be non-negative, got {first}")
     lo, hi = _check_distance_range(distance)
     rows = np.empty((count, 4))
-    for i in range(count):
-        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _PAIRS_DOMAIN, stream, first + i]))
+    for i, rng in enumerate(_generators(seed, _PAIRS_DOMAIN, stream, first, count)):
         rows[i, :3] = (rng.uniform(lo, hi), rng.integers(0, 4), rng.integers(0, 8))
         # Drawn after the others, and only when used, so the distance, face and heading of pair i
         # are the same whatever the goal placement.
@@ -142,14 +190,108 @@ def check_table_size(count: int, budget: int) -> None:
                          f"{MAX_NOISE_TABLE_BYTES / 2**30:g} GiB)")
 
 
-def noise_table(seed: int, count: int, budget: int, noise_stream: int = TRAIN_STREAM, first: int = 0) -> np.ndarray:
-    """(count, budget) standard normals; row i is trial ``first + i``'s stream of reading errors."""
+def noise_table(seed: int, count: int, budget: int, noise_stream: int = TRAIN_STREAM, first: int = 0,
+                width: int | None = None) -> np.ndarray:
+    """(count, width) standard normals, width the budget unless given: row i is the first
+    ``width`` of trial ``first + i``'s stream of reading errors."""
     check_table_size(count, budget)
-    table = np.empty((count, budget))
-    for i in range(count):
-        rng = np.random.default_rng(np.random.SeedSequence([int(seed), _NOISE_DOMAIN, noise_stream, first + i]))
-        table[i] = rng.standard_normal(budget)
+    width = budget if width is None else min(width, budget)
+    table = np.empty((count, width))
+    for i, rng in enumerate(_generators(seed, _NOISE_DOMAIN, noise_stream, first, count)):
+        table[i] = rng.standard_normal(width)
     return table
+
+
+#: Reading errors drawn at first for each trial (its first readings'): a prefix of its stream, as
+#: many as nearly every trial needs (a trial that reads more has its row drawn in full).
+NOISE_WIDTH = 64
+
+
+# ----------------------------------------------------------------------------- seeding, all at once
+#
+# numpy.random.SeedSequence and PCG64's seeding, as numpy computes them (bit_generator.pyx,
+# _pcg64.pyx, pcg64.c), for a run of consecutive pair indices at once; tests/test_simulator.py
+# checks them against numpy's own on seeds of one and two words, every stream and domain.
+
+_INIT_A, _MULT_A = np.uint32(0x43B0D7E5), np.uint32(0x931E8875)
+_INIT_B, _MULT_B = np.uint32(0x8B51F9DD), np.uint32(0x58F38DED)
+_MIX_L, _MIX_R = np.uint32(0xCA01F9DD), np.uint32(0x4973F715)
+_POOL = 4
+_PCG_MULTIPLIER = (2549297995355413924 << 64) + 4865540595714422341
+_MASK_128 = (1 << 128) - 1
+
+
+def _words(n: int) -> list[int]:
+    """An integer's 32-bit words, least significant first, as SeedSequence reads it."""
+    out = []
+    while True:
+        out.append(n & 0xFFFFFFFF)
+        n >>= 32
+        if n == 0:
+            return out
+
+
+def generator_states(seed: int, domain: int, stream: int, first: int, count: int) -> list[tuple[int, int]]:
+    """The PCG64 (state, increment) of ``default_rng(SeedSequence([seed, domain, stream, i]))``
+    for i = first … first + count − 1."""
+    if first < 0 or first + count > 2**32:
+        raise ValueError(f"pair indices must lie in [0, 2^32), got {first}..{first + count - 1}")
+    prefix = _words(int(seed)) + _words(int(domain)) + _words(int(stream))
+    entropy = np.empty((count, len(prefix) + 1), dtype=np.uint32)
+    entropy[:, :-1] = np.array(prefix, dtype=np.uint32)
+    entropy[:, -1] = np.arange(first, first + count, dtype=np.uint64).astype(np.uint32)
+    with np.errstate(over="ignore"):
+        hash_const = np.full(count, _INIT_A, dtype=np.uint32)
+
+        def hashmix(value):
+            nonlocal hash_const
+            value = value ^ hash_const
+            hash_const = hash_const * _MULT_A
+            value = value * hash_const
+            return value ^ (value >> np.uint32(16))
+
+        def mix(x, y):
+            result = _MIX_L * x - _MIX_R * y
+            return result ^ (result >> np.uint32(16))
+
+        words = entropy.shape[1]
+        pool = [hashmix(entropy[:, i] if i < words else np.zeros(count, dtype=np.uint32)) for i in range(_POOL)]
+        for source in range(_POOL):
+            for target in range(_POOL):
+                if source != target:
+                    pool[target] = mix(pool[target], hashmix(pool[source]))
+        for source in range(_POOL, words):
+            for target in range(_POOL):
+                pool[target] = mix(pool[target], hashmix(entropy[:, source]))
+        # generate_state(4, uint64): eight words from the pool, read as four little-endian 64-bit words
+        hash_b = np.full(count, _INIT_B, dtype=np.uint32)
+        state = np.empty((count, 8), dtype=np.uint32)
+        for i in range(8):
+            value = pool[i % _POOL] ^ hash_b
+            hash_b = hash_b * _MULT_B
+            value = value * hash_b
+            state[:, i] = value ^ (value >> np.uint32(16))
+    seeds = state.astype("<u4").view("<u8").reshape(count, 4).tolist()
+    out = []
+    for s0, s1, i0, i1 in seeds:  # pcg64_set_seed: state = (s0, s1), sequence = (i0, i1)
+        increment = ((((i0 << 64) | i1) << 1) | 1) & _MASK_128
+        value = (increment + ((s0 << 64) | s1)) & _MASK_128  # one step from 0, plus the seed
+        value = (value * _PCG_MULTIPLIER + increment) & _MASK_128  # and one more step
+        out.append((value, increment))
+    return out
+
+
+def _generators(seed: int, domain: int, stream: int, first: int, count: int):
+    """One generator, set in turn to the state of each pair's ``default_rng(SeedSequence(...))``:
+    it draws what those would (yields the same generator, reset for each pair)."""
+    bits = np.random.PCG64(0)
+    generator = np.random.Generator(bits)
+    state = bits.state
+    for value, increment in generator_states(seed, domain, stream, first, count):
+        state["state"]["state"], state["state"]["inc"] = value, increment
+        state["has_uint32"], state["uinteger"] = 0, 0
+        bits.state = state
+        yield generator
 
 
 def make_trials(
@@ -166,8 +308,9 @@ def make_trials(
     check_condition(noise, distance, params)  # no trials of a world the model cannot mean
     check_table_size(count, params.step_budget)
     pairs = generate_pairs(seed, count, distance, params, stream, first)
-    normals = noise_table(seed, count, params.step_budget, stream if noise_stream is None else noise_stream, first)
-    return Trials(pairs=pairs, noise=float(noise), normals=normals)
+    source = NoiseSource(int(seed), stream if noise_stream is None else noise_stream, first, params.step_budget)
+    normals = noise_table(seed, count, params.step_budget, source.noise_stream, first, NOISE_WIDTH)
+    return Trials(pairs=pairs, noise=float(noise), normals=normals, source=source)
 
 
 def place_pairs(

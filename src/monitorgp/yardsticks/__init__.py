@@ -77,10 +77,11 @@ class CellYardsticks:
 
 
 def concat(trials: list[Trials]) -> Trials:
-    """Several sets of trials with the same noise level as one."""
+    """Several sets of trials with the same noise level as one (each table drawn in full: the
+    joined table has no one noise stream to draw more of)."""
     fields = ("start_x", "start_y", "goal_x", "goal_y", "heading", "goal_direction", "start_distance")
     pairs = Pairs(**{f: np.concatenate([getattr(t.pairs, f) for t in trials]) for f in fields})
-    return Trials(pairs=pairs, noise=trials[0].noise, normals=np.concatenate([t.normals for t in trials]))
+    return Trials(pairs=pairs, noise=trials[0].noise, normals=np.concatenate([t.widened().normals for t in trials]))
 
 
 def cell_yardsticks(
