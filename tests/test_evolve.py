@@ -785,13 +785,15 @@ def test_the_calibrated_search_finds_a_reading_strategy_better_than_any_blind_ap
 def test_every_evaluation_of_a_run_goes_through_the_scorer_and_is_counted(monkeypatch):
     import monitorgp.evolve.scoring as scoring
 
-    scored, simulated = [], []
+    scored, simulated, executed = [], [], []
     real = scoring.evaluate
 
     def counting(batch, trials, sim, threads):
         scored.append(len(batch))
         simulated.append(len(batch) * len(trials))
-        return real(batch, trials, sim, threads)
+        result = real(batch, trials, sim, threads)
+        executed.append(int(result.measure("steps").sum()))
+        return result
 
     monkeypatch.setattr(scoring, "evaluate", counting)
     # resampled noise (a champion pool on the fixed trials), an archive, a final selection and a
@@ -804,15 +806,22 @@ def test_every_evaluation_of_a_run_goes_through_the_scorer_and_is_counted(monkey
     assert result.logbook[-1].total_evaluations == result.state.evaluations - final
     assert sum(simulated) == result.state.trials
     assert result.state.trials - sum(simulated[:-2]) == (params.elite_count + 1) * 20 + 30
+    # the machine-free cost: every command every trial executed, by the model's count
+    assert result.state.executed_commands == sum(executed) > result.state.trials
     # resumed in pieces, the counts are the same, field by field
     scored.clear()
     simulated.clear()
+    executed.clear()
     piece = evolve(CONDITION, 6, params, max_new_generations=5)
     rest = evolve(CONDITION, 6, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()))
     assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
     assert rest.state.evaluations == result.state.evaluations == sum(scored)
     assert rest.state.trials == result.state.trials == sum(simulated)
+    assert rest.state.executed_commands == result.state.executed_commands == sum(executed)
     assert rest.state.reported_fitness == result.state.reported_fitness
+    # a checkpoint from before the count resumes with the count unknown, not too small
+    old = replace(piece.state, executed_commands=None)
+    assert evolve(CONDITION, 6, params, checkpoint=GAState.from_bytes(old.to_bytes())).state.executed_commands is None
 
 
 def test_the_reported_fitness_is_the_result_on_pairs_nothing_else_saw():
@@ -904,7 +913,7 @@ def test_racing_scores_a_clear_loser_on_the_first_pairs_only_and_the_rest_on_eve
     cutoff = float(np.sort(state.fitness)[-params.elite_count])
     mark = scorer.mark()
     raced = scorer.raced(commands, pointers, cutoff)
-    evaluated, simulated = scorer.since(mark)
+    evaluated, simulated, _ = scorer.since(mark)
     whole = scorer.training_fitness(commands, pointers, fixed)
     first = scorer.training_fitness(commands, pointers, head)
     went_on = np.isclose(raced.fitness, whole, rtol=0, atol=1e-9)

@@ -329,6 +329,18 @@ def test_experiment_status_and_export(tmp_path):
     status = subprocess.run(command("status", "--db", str(db)), capture_output=True, text=True, timeout=120)
     assert status.returncode == 0
     assert "experiment tiny: 8 of 8 runs finished" in status.stdout
+    # the cost of each cell's runs in commands executed, the same on any machine
+    with Store.open(db, readonly=True) as store:
+        by_cell: dict = {}
+        for cell, _, record in store.experiment_runs(store.experiments()[0]["id"]):
+            by_cell.setdefault(cell, []).append(record.commands)
+    from monitorgp.cli.common import command_count
+
+    assert "cmd: the commands a finished run's trials executed" in status.stdout
+    for commands in by_cell.values():
+        assert all(c > 0 for c in commands)
+        last_column = [line.split()[-1] for line in status.stdout.splitlines() if line.strip()]
+        assert command_count(sum(commands) / len(commands)) in last_column, status.stdout
     for fmt in ("csv", "parquet"):
         out = tmp_path / fmt
         done = subprocess.run(command("export", "--db", str(db), "--format", fmt, "--out", str(out)),
@@ -337,6 +349,7 @@ def test_experiment_status_and_export(tmp_path):
         read = pd.read_csv if fmt == "csv" else pd.read_parquet
         runs = read(out / f"runs.{fmt}")
         assert len(runs) == 8 and set(runs["cell"]) == {0, 1, 2, 3}
+        assert (runs["commands"] > runs["trials"]).all()
         assert (runs["status"] == "finished").all()
         logbooks = read(out / f"logbooks.{fmt}")
         assert len(logbooks) == sum(runs["generations"] + 1)

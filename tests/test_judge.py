@@ -69,6 +69,7 @@ def test_each_cell_is_judged_against_the_best_program_known_for_it(atlas_store):
         assert judged.optimism == pytest.approx(judged.picking_fitness - own[picked])
         assert judged.median_share == pytest.approx(float(np.median((own - nothing) / margin)))
         assert judged.mean_trials == pytest.approx(np.mean([r.trials for r in records]))
+        assert judged.mean_commands == pytest.approx(np.mean([r.commands for r in records]))
     verdict = judged_verdict(cells)
     assert verdict["cells"] == len(cells)
     assert verdict["picked_run_reaches"] == sum(c.picked_share >= 0.95 for c in cells)
@@ -97,6 +98,7 @@ def test_the_judge_command_prints_the_cells_and_the_verdict(atlas_store, tmp_pat
     text = _judge("--db", str(db), "--experiment", "tiny-source", "--pairs", str(PAIRS))
     assert text.returncode == 0, text.stderr
     assert "picked run >= 95%" in text.stdout and "w=0, d=1-4" in text.stdout
+    assert "commands/run" in text.stdout and " commands executed (the model's count" in text.stdout
     assert db.read_bytes() == before  # judging writes nothing
     import inspect
 

@@ -133,7 +133,8 @@ def test_a_run_killed_at_every_checkpoint_counts_field_by_field_as_an_uninterrup
         rows = [r.deterministic() for r in store.logbook(record.id)]
     assert resumes == len(killed_at) >= 4
     assert record.finished and straight.finished and straight.evaluations > 0 and straight.trials > 0
-    fields = ("status", "generations", "stop_reason", "evaluations", "trials", "best_fitness", "best_program",
+    assert straight.commands > straight.trials  # the machine-free cost, counted across every resume
+    fields = ("status", "generations", "stop_reason", "evaluations", "trials", "commands", "best_fitness", "best_program",
               "best_genome", "test_seed", "test_fitness", "reported_fitness", "definition", "key")
     assert {f: getattr(record, f) for f in fields} == {f: getattr(straight, f) for f in fields}
     assert rows == straight_rows  # every generation's evaluations and running total among them

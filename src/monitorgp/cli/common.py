@@ -135,3 +135,10 @@ def _table(data: dict, name: str, path: Path) -> dict:
     return table
 
 
+def command_count(count: float) -> str:
+    """A count of executed commands in few characters: 391M, 2.3G."""
+    if count >= 1e9:
+        return f"{count / 1e9:.1f}G"
+    if count >= 1e6:
+        return f"{count / 1e6:.0f}M"
+    return f"{count / 1e3:.0f}k"

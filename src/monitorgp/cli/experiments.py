@@ -13,7 +13,7 @@ from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
-from .common import UserError, app
+from .common import UserError, app, command_count
 from .inputs import DIRECTORY, EXPERIMENT, OneOf
 from .store import (
     CHECKPOINT_OPTION,
@@ -99,7 +99,7 @@ def print_summary(console: Console, experiment, cells) -> None:
                   f"the cell's {experiment.ga.test_pairs} test pairs; 'nothing' = doing nothing there",
                   markup=False, soft_wrap=True)
     table = Table(box=box.SIMPLE_HEAD, pad_edge=False, collapse_padding=True)
-    for column in ("w", "distance", "runs", "train", "test", "nothing", "reads", "mon.cost", "%PR", "PR c"):
+    for column in ("w", "distance", "runs", "train", "test", "nothing", "reads", "mon.cost", "%PR", "PR c", "cmd"):
         table.add_column(column, justify="right", no_wrap=True, min_width=len(column))
     for row in summary_rows(cells):
         done = f"{row['finished']}/{row['runs']}"
@@ -108,8 +108,12 @@ def print_summary(console: Console, experiment, cells) -> None:
             _fmt(row["train_fitness"]), _fmt(row["test_fitness"]), _fmt(row["nothing_fitness"]),
             _fmt(row["readings"], 2), _fmt(row["monitor_cost"]),
             _fmt(None if row["pr_share"] is None else 100 * row["pr_share"], 0), _fmt(row["pr_constant"], 2),
+            "-" if row["mean_commands"] is None else command_count(row["mean_commands"]),
         )
     console.print(table)
+    console.print("cmd: the commands a finished run's trials executed, on average (the model's count: a cost "
+                  "that is the same on any machine)", markup=False, soft_wrap=True)
+
 
 
 def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: str | None,
@@ -131,9 +135,14 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
         with GridDisplay(console, experiment, executor, enabled=not quiet) as display:
             side = None
             if with_yardsticks:
+                from ..experiment import tracer_warm_up
                 from ..yardsticks import study
 
-                side = study.side_tasks(store, experiment)
+                yardsticks = study.side_tasks(store, experiment)
+
+                def side(experiment_id: int) -> list:
+                    # the report traces programs: its compiled code, built on a worker at the end
+                    return yardsticks(experiment_id) + [tracer_warm_up()]
             experiment_id = run_experiment(store, experiment, executor, checkpoint_every, display.update, side)
     except StoreError as exc:
         store.close()

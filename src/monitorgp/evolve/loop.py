@@ -25,7 +25,7 @@ from ..sim import DEFAULT_PARAMS, Condition, SimParams
 from .archive import Archive
 from .operators import crossover, initial_population, mutate, tournament
 from .params import DEFAULT_GA, GAParams
-from .scoring import Offspring, Scored, Scorer
+from .scoring import Offspring, Scored, Scorer, Spent
 from .state import GAState, LogRow
 
 _GA_DOMAIN = 3
@@ -43,15 +43,16 @@ def initial_state(scorer: Scorer) -> tuple[GAState, LogRow]:
                                             scorer.sim.language, p.command_distribution)
     scored = scorer.population(commands, pointers, 0)
     best, best_fitness = scorer.champion(commands, pointers, scored.fitness)
-    evaluated, simulated = scorer.since(mark)
+    spent = scorer.since(mark)
     state = GAState(
         generation=0, commands=commands, pointers=pointers, fitness=scored.fitness,
         reading_driven=scored.reading_driven, cells=scored.cells,
         best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
-        best_fitness=best_fitness, best_generation=0, stagnation=0, evaluations=evaluated, trials=simulated,
+        best_fitness=best_fitness, best_generation=0, stagnation=0, evaluations=spent.evaluations,
+        trials=spent.trials, executed_commands=spent.commands,
         **_archive_fields(p, None, commands, pointers, scored), **_memory(p, scored),
     )
-    return state, _row(state, p, evaluated, time.perf_counter() - started, 0)
+    return state, _row(state, p, spent.evaluations, time.perf_counter() - started, 0)
 
 
 def next_generation(scorer: Scorer, state: GAState) -> tuple[GAState, LogRow]:
@@ -63,14 +64,14 @@ def next_generation(scorer: Scorer, state: GAState) -> tuple[GAState, LogRow]:
     best, best_fitness = scorer.champion(offspring.commands, offspring.pointers, scored.fitness)
     spent = scorer.since(mark)
     new = successor(scorer.params, state, offspring, scored, best, best_fitness, spent)
-    return new, _row(new, scorer.params, spent[0], time.perf_counter() - started, state.stagnation)
+    return new, _row(new, scorer.params, spent.evaluations, time.perf_counter() - started, state.stagnation)
 
 
 def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Scored, best: int,
-              best_fitness: float, spent: tuple[int, int]) -> GAState:
+              best_fitness: float, spent: Spent) -> GAState:
     """The state after ``state``: the scored offspring, the best so far (replaced only by a strictly
-    better champion), the stagnation count, the (evaluations, trials) ``spent`` and the archive
-    brought up to date."""
+    better champion), the stagnation count, what scoring ``spent`` and the archive brought up to
+    date."""
     improved = best_fitness > state.best_fitness
     commands, pointers = offspring.commands, offspring.pointers
     return GAState(
@@ -81,9 +82,15 @@ def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Sc
         best_fitness=best_fitness if improved else state.best_fitness,
         best_generation=state.generation + 1 if improved else state.best_generation,
         stagnation=0 if improved else state.stagnation + 1,
-        evaluations=state.evaluations + spent[0], trials=state.trials + spent[1],
+        evaluations=state.evaluations + spent.evaluations, trials=state.trials + spent.trials,
+        executed_commands=_more(state.executed_commands, spent),
         **_archive_fields(params, state.archive, commands, pointers, scored), **_memory(params, scored),
     )
+
+
+def _more(executed: int | None, spent: Spent) -> int | None:
+    """The executed commands after ``spent`` (unknown stays unknown)."""
+    return None if executed is None else executed + spent.commands
 
 
 def _row(state: GAState, params: GAParams, evaluated: int, seconds: float, stagnation_before: int) -> LogRow:
@@ -247,9 +254,9 @@ def reported(scorer: Scorer, state: GAState) -> GAState:
         return state
     mark = scorer.mark()
     score = scorer.model_fitness(state.best_commands[None], state.best_pointers[None], scorer.report_trials())
-    evaluated, simulated = scorer.since(mark)
-    return replace(state, reported_fitness=float(score[0]), evaluations=state.evaluations + evaluated,
-                   trials=state.trials + simulated)
+    spent = scorer.since(mark)
+    return replace(state, reported_fitness=float(score[0]), evaluations=state.evaluations + spent.evaluations,
+                   trials=state.trials + spent.trials, executed_commands=_more(state.executed_commands, spent))
 
 
 def final_selection(scorer: Scorer, state: GAState) -> GAState:
@@ -278,10 +285,11 @@ def final_selection(scorer: Scorer, state: GAState) -> GAState:
         score = float(scores[best])
     else:
         best, score = successive_halving(scorer, commands, pointers)
-    evaluated, simulated = scorer.since(mark)
+    spent = scorer.since(mark)
     return replace(state, best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
-                   best_fitness=score, evaluations=state.evaluations + evaluated,
-                   trials=state.trials + simulated, selected=True)
+                   best_fitness=score, evaluations=state.evaluations + spent.evaluations,
+                   trials=state.trials + spent.trials, executed_commands=_more(state.executed_commands, spent),
+                   selected=True)
 
 
 def successive_halving(scorer: Scorer, commands: np.ndarray, pointers: np.ndarray) -> tuple[int, float]:

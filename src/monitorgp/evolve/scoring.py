@@ -10,7 +10,9 @@ final choice — is scored by a :class:`Scorer`. It owns what scoring needs and 
   (:func:`monitorgp.sim.trial_fitness`);
 * the behaviour cache: under unchanged noise a genome that runs the same commands as one already
   scored takes its score instead of being evaluated again;
-* the count of evaluations: one per genome evaluated over a set of trials, however it is asked.
+* the count of what scoring spent: evaluations (one per genome evaluated over a set of trials,
+  however it is asked), trials simulated, and the commands they executed (the model's count: the
+  cost no machine, and no exact shortcut of the evaluator, changes).
 
 The evaluator is called here and nowhere else in the GA, so this is also the only place its
 parallelism enters.
@@ -18,6 +20,7 @@ parallelism enters.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
@@ -45,6 +48,27 @@ RESAMPLE_BASE = 1_000_000
 #: In "resample" mode, how many of a generation's best are re-scored on the fixed training trials.
 CHAMPION_POOL = 8
 
+#: Training trial sets kept by this process, the most recently used last: a run resumed from a
+#: checkpoint (every few generations, in whichever worker) scores on the same trials, and drawing
+#: them is a noise table of step-budget normals per pair. At most this many sets (about 1 MB each
+#: at the default size) are kept.
+TRIAL_SETS_KEPT = 16
+_trial_sets: OrderedDict[tuple, Trials] = OrderedDict()
+
+
+def _training_set(condition: Condition, seed: int, pairs: int, sim: SimParams, noise_stream: int | None) -> Trials:
+    """``condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream)``, drawn once per process."""
+    key = (condition, seed, pairs, sim, noise_stream)
+    found = _trial_sets.get(key)
+    if found is None:
+        found = condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream=noise_stream)
+        _trial_sets[key] = found
+        while len(_trial_sets) > TRIAL_SETS_KEPT:
+            _trial_sets.popitem(last=False)
+    else:
+        _trial_sets.move_to_end(key)
+    return found
+
 
 class Scored(NamedTuple):
     """What the GA keeps of each scored genome, one row per genome."""
@@ -69,6 +93,14 @@ def _draws(state: GAState) -> np.ndarray:
     return state.draws if state.draws is not None else np.ones(len(state.fitness), dtype=np.int64)
 
 
+class Spent(NamedTuple):
+    """What scoring spent: genomes evaluated, trials simulated, commands those trials executed."""
+
+    evaluations: int
+    trials: int
+    commands: int
+
+
 class Offspring(NamedTuple):
     """The next population as bred from the last one, before it is scored."""
 
@@ -89,6 +121,7 @@ class Scorer:
     threads: int | None = None
     evaluations: int = 0  # genomes evaluated so far, each over the trials it was scored on
     trials: int = 0  # trials simulated so far: each evaluation's genomes × its trials (the cost no machine changes)
+    commands: int = 0  # commands those trials executed (the model's count, whatever the evaluator skips)
     _fixed: Trials | None = field(default=None, repr=False)
     _drawn: tuple[int, Trials] | None = field(default=None, repr=False)  # (draw, its trials): resampled noise
     _race: tuple[Trials, Trials] | None = field(default=None, repr=False)  # racing: the first pairs, the rest
@@ -101,7 +134,7 @@ class Scorer:
     def fixed_trials(self) -> Trials:
         """The run's training pairs with its fixed noise (noise stream 0)."""
         if self._fixed is None:
-            self._fixed = self.condition.trials(self.seed, self.params.training_pairs, self.sim)
+            self._fixed = _training_set(self.condition, self.seed, self.params.training_pairs, self.sim, None)
         return self._fixed
 
     def training_trials(self, generation: int) -> Trials:
@@ -110,17 +143,16 @@ class Scorer:
             return self.fixed_trials()
         draw = generation - generation % self.params.resample_interval
         if self._drawn is None or self._drawn[0] != draw:
-            self._drawn = (draw, self.condition.trials(self.seed, self.params.training_pairs, self.sim,
-                                                       TRAIN_STREAM, noise_stream=RESAMPLE_BASE + draw))
+            self._drawn = (draw, _training_set(self.condition, self.seed, self.params.training_pairs, self.sim,
+                                               RESAMPLE_BASE + draw))
         return self._drawn[1]
 
     def race_trials(self) -> tuple[Trials, Trials]:
         """Racing's two parts of the fixed training trials: the first ``race_pairs``, the rest
-        (the same pairs and readings as :meth:`fixed_trials`, taken in two pieces)."""
+        (views of :meth:`fixed_trials`)."""
         if self._race is None:
-            first, pairs = self.params.race_pairs, self.params.training_pairs
-            self._race = (self.condition.trials(self.seed, first, self.sim),
-                          self.condition.trials(self.seed, pairs - first, self.sim, first=first))
+            first, fixed = self.params.race_pairs, self.fixed_trials()
+            self._race = (fixed.rows(0, first), fixed.rows(first, len(fixed)))
         return self._race
 
     def fresh_noise(self, generation: int) -> bool:
@@ -154,13 +186,13 @@ class Scorer:
 
     # ------------------------------------------------------------------------- accounting
 
-    def mark(self) -> tuple[int, int]:
-        """(evaluations, trials) so far: what :meth:`since` counts from."""
-        return self.evaluations, self.trials
+    def mark(self) -> Spent:
+        """What was spent so far: what :meth:`since` counts from."""
+        return Spent(self.evaluations, self.trials, self.commands)
 
-    def since(self, mark: tuple[int, int]) -> tuple[int, int]:
-        """(evaluations, trials) spent since ``mark``."""
-        return self.evaluations - mark[0], self.trials - mark[1]
+    def since(self, mark: Spent) -> Spent:
+        """What was spent since ``mark``."""
+        return Spent(self.evaluations - mark.evaluations, self.trials - mark.trials, self.commands - mark.commands)
 
     # ------------------------------------------------------------------------- scoring
 
@@ -174,10 +206,12 @@ class Scorer:
         return replace(self.sim, closeness_scale=scale)
 
     def _evaluate(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials, sim: SimParams) -> Evaluation:
-        """The one call of the evaluator, and the one place evaluations and trials are counted."""
+        """The one call of the evaluator, and the one place what it spends is counted."""
+        result = evaluate(GenomeBatch.uniform(commands, pointers), trials, sim, self.threads)
         self.evaluations += len(commands)
         self.trials += len(commands) * len(trials)
-        return evaluate(GenomeBatch.uniform(commands, pointers), trials, sim, self.threads)
+        self.commands += result.executed_commands
+        return result
 
     def reward(self, result: Evaluation) -> np.ndarray:
         """Each genome's training fitness from its evaluation under :attr:`training_sim`."""

@@ -52,6 +52,10 @@ class GAState:
     # counted (the cost no machine's speed changes). A checkpoint written before it existed
     # reads back as 0 and counts from there.
     trials: int = 0
+    # Commands those trials executed, by the model's count (the passes the evaluator skips count
+    # as run): a cost no machine and no version of the evaluator changes. None: the run began
+    # from a checkpoint written before they were counted, so its count is unknown.
+    executed_commands: int | None = None
     # The run's result scored on pairs the search never saw (GAParams.report_pairs): an honest
     # estimate of its fitness, by which a cell picks its best run. None: not measured.
     reported_fitness: float | None = None

@@ -19,7 +19,7 @@ from .executors import (
     SerialExecutor,
     make_executor,
 )
-from .runner import Progress, SideTask, run_chunk, run_experiment
+from .runner import Progress, SideTask, run_chunk, run_experiment, tracer_warm_up
 from .runs import RunSpec, advance, retest, run_stored
 from .store import RETEST_FIELDS, RunRecord, Store, StoreError, definition_key, pick_best_run
 
@@ -52,5 +52,6 @@ __all__ = [
     "run_chunk",
     "run_experiment",
     "SideTask",
+    "tracer_warm_up",
     "run_stored",
 ]

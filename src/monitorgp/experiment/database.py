@@ -42,7 +42,8 @@ CREATE TABLE runs (
     test_seed INTEGER,
     test_fitness REAL,                  -- mean over the retest pairs
     trials INTEGER,                     -- trials simulated (genomes x pairs of every scoring), NULL before they were counted
-    reported_fitness REAL               -- the result's fitness on pairs the search never saw (GAParams.report_pairs)
+    reported_fitness REAL,              -- the result's fitness on pairs the search never saw (GAParams.report_pairs)
+    commands INTEGER                    -- commands those trials executed (the model's count), NULL before they were counted
 );
 CREATE TABLE logbook (
     run_id INTEGER NOT NULL REFERENCES runs(id),
@@ -108,6 +109,7 @@ CREATE TABLE IF NOT EXISTS optima (
 ADDITIVE_COLUMNS = (
     ("runs", "trials", "INTEGER"),
     ("runs", "reported_fitness", "REAL"),
+    ("runs", "commands", "INTEGER"),
 )
 
 RETEST_FIELDS = ("start_distance", "final_distance", "hits", "monitors", "readings",

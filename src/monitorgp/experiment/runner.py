@@ -84,6 +84,9 @@ def warm_up(part: str) -> None:
     time; given first, one worker compiles the evaluator while another compiles the variation
     operators (and, with yardsticks, the Bayes policy), each writes numba's cache, and each
     loads the other's part from it. With a warm cache a part takes a fraction of a second.
+    The tracer (the evaluator compiled to record every command, which the runs never need and a
+    report does) is its own part: ``reproduce`` gives it to the workers last, where a worker would
+    otherwise wait for the last run to end.
     """
     import numpy as np
 
@@ -93,9 +96,9 @@ def warm_up(part: str) -> None:
 
     batch = random_batch(np.random.default_rng(0), 2, 5)
     if part == "evaluator":
-        trials = Condition(0.5, (1.0, 2.0)).trials(0, 1)
-        evaluate(batch, trials, threads=1)
-        trace(batch.genome(0), trials)
+        evaluate(batch, Condition(0.5, (1.0, 2.0)).trials(0, 1), threads=1)
+    elif part == "tracer":
+        trace(batch.genome(0), Condition(0.5, (1.0, 2.0)).trials(0, 1))
     elif part == "variation":
         warm_up_operators()
         behaviour_keys(batch)
@@ -106,6 +109,11 @@ def warm_up(part: str) -> None:
 def warm_up_tasks(parts: tuple[str, ...] = ("evaluator", "variation")) -> list[SideTask]:
     """Warm-ups as side tasks queued before everything else (see :func:`warm_up`)."""
     return [SideTask(warm_up, (part,), _ignore, float("inf")) for part in parts]
+
+
+def tracer_warm_up() -> SideTask:
+    """The tracer's warm-up (see :func:`warm_up`) as a side task queued after everything else."""
+    return SideTask(warm_up, ("tracer",), _ignore, float("-inf"))
 
 
 def _ignore(_result: Any) -> None:

@@ -83,6 +83,9 @@ class RunRecord:
     test_fitness: float | None
     trials: int | None = None  # trials simulated (None: stored before they were counted)
     reported_fitness: float | None = None  # on pairs the search never saw (None: not measured)
+    # Commands those trials executed, by the model's count: the run's cost on no machine in
+    # particular (None: stored before they were counted)
+    commands: int | None = None
 
     @property
     def finished(self) -> bool:
@@ -178,6 +181,7 @@ class Store:
             best_genome=json.loads(data["best_genome"]) if data["best_genome"] else None,
             test_seed=data["test_seed"], test_fitness=data["test_fitness"],
             trials=data.get("trials"), reported_fitness=data.get("reported_fitness"),
+            commands=data.get("commands"),
         )
 
     def start_run(self, definition: dict[str, Any]) -> RunRecord:
@@ -363,10 +367,10 @@ class Store:
             conn.execute(
                 "UPDATE runs SET status = 'finished', updated = ?, generations = ?, stop_reason = ?,"
                 " evaluations = ?, best_fitness = ?, best_program = ?, best_genome = ?, test_seed = ?,"
-                " test_fitness = ?, trials = ?, reported_fitness = ? WHERE id = ?",
+                " test_fitness = ?, trials = ?, reported_fitness = ?, commands = ? WHERE id = ?",
                 (now(), state.generation, stop_reason, state.evaluations, state.best_fitness,
                  best_program, json.dumps(genome), test_seed, test_fitness, state.trials,
-                 state.reported_fitness, run_id),
+                 state.reported_fitness, state.executed_commands, run_id),
             )
             # The checkpoint is only needed to resume; a finished run keeps its result instead.
             conn.execute("DELETE FROM checkpoints WHERE run_id = ?", (run_id,))

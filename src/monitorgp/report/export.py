@@ -31,7 +31,8 @@ def tables(store: Store) -> dict[str, pd.DataFrame]:
             "distance_hi": definition["condition"]["distance"][1],
             "seed": definition["seed"], "test_seed": definition["test_seed"], "status": record.status,
             "generations": record.generations, "stop_reason": record.stop_reason,
-            "evaluations": record.evaluations, "trials": record.trials, "train_fitness": record.best_fitness,
+            "evaluations": record.evaluations, "trials": record.trials, "commands": record.commands,
+            "train_fitness": record.best_fitness,
             "reported_fitness": record.reported_fitness, "test_fitness": record.test_fitness, "best_program": record.best_program,
         }
         for place in membership.get(record.id, [{"experiment": None, "cell": None, "replicate": None}]):
@@ -41,7 +42,7 @@ def tables(store: Store) -> dict[str, pd.DataFrame]:
     return {
         "runs": pd.DataFrame(runs, columns=["experiment", "cell", "replicate", "run_id", "noise", "distance_lo",
                                             "distance_hi", "seed", "test_seed", "status", "generations",
-                                            "stop_reason", "evaluations", "trials", "train_fitness",
+                                            "stop_reason", "evaluations", "trials", "commands", "train_fitness",
                                             "reported_fitness", "test_fitness", "best_program"]),
         "logbooks": pd.DataFrame(logbook.fetchall(), columns=["run_id", *LOG_FIELDS]),
         "retests": pd.DataFrame(retests.fetchall(), columns=["run_id", "trial", *RETEST_FIELDS]),

@@ -26,7 +26,7 @@ conservative, never generous.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -61,6 +61,8 @@ class JudgedCell:
     picked_judged: float  # its fitness on the judging pairs
     picked_reported: bool  # whether the picking fitness is a reported one (pairs the search did not fit)
     trials: list[int | None]  # trials simulated by each run (None: stored before they were counted)
+    # commands those trials executed, by the model's count: a cost no machine changes (None: unknown)
+    commands: list[int | None] = field(default_factory=list)
 
     @property
     def margin(self) -> float:
@@ -92,8 +94,12 @@ class JudgedCell:
 
     @property
     def mean_trials(self) -> float | None:
-        known = [t for t in self.trials if t is not None]
-        return float(np.mean(known)) if known and len(known) == len(self.trials) else None
+        return _mean_if_known(self.trials)
+
+    @property
+    def mean_commands(self) -> float | None:
+        """The executed commands of a run, on average: a cost to compare across machines."""
+        return _mean_if_known(self.commands)
 
     def row(self) -> dict[str, Any]:
         return {
@@ -104,8 +110,15 @@ class JudgedCell:
             "picked_by": "reported" if self.picked_reported else "training",
             "optimism": round(self.optimism, 1),
             "mean_trials": None if self.mean_trials is None else round(self.mean_trials),
+            "mean_commands": None if self.mean_commands is None else round(self.mean_commands),
             "shares": [round(s, 3) for s in self.shares],
         }
+
+
+def _mean_if_known(counts: list[int | None]) -> float | None:
+    """The mean of per-run counts, or None unless every run has one."""
+    known = [c for c in counts if c is not None]
+    return float(np.mean(known)) if known and len(known) == len(counts) else None
 
 
 def _judged_fitness(programs: list[str], condition: Condition, sim: SimParams, pairs: int) -> np.ndarray:
@@ -170,7 +183,7 @@ def judge_cells(store: Store, experiment_id: int, experiment: Experiment,
             condition=condition, nothing=nothing, best_known=float(known[best]), best_known_source=candidates[best],
             shares=shares, share_errors=errors, picked=picked, picking_fitness=picked_record.picking_fitness,
             picked_judged=float(means[picked]), picked_reported=picked_record.reported_fitness is not None,
-            trials=[r.trials for r in records],
+            trials=[r.trials for r in records], commands=[r.commands for r in records],
         ))
     return out
 
@@ -183,6 +196,7 @@ def judged_verdict(cells: list[JudgedCell], picked_target: float = PICKED_TARGET
     optimism = np.array([c.optimism for c in cells])
     optimism_se = float(np.std(optimism, ddof=1) / np.sqrt(len(optimism))) if len(optimism) > 1 else None
     trials = [c.mean_trials for c in cells]
+    commands = [c.mean_commands for c in cells]
     return {
         "cells": len(cells),
         "picked_run_reaches": sum(c.picked_share >= picked_target for c in cells),
@@ -196,4 +210,5 @@ def judged_verdict(cells: list[JudgedCell], picked_target: float = PICKED_TARGET
         "optimism_se": None if optimism_se is None else round(optimism_se, 2),
         "optimism_within_two_se": None if optimism_se is None else bool(abs(optimism.mean()) <= 2 * optimism_se),
         "mean_trials_per_run": None if None in trials else round(float(np.mean(trials))),
+        "mean_commands_per_run": None if None in commands else round(float(np.mean(commands))),
     }

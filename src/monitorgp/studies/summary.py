@@ -29,6 +29,11 @@ class CellSummary:
     test_fitness_runs: list[float] = field(default_factory=list)  # every finished run's retest
     measures: dict[str, float] = field(default_factory=dict)
     best_program: str | None = None
+    # The finished runs' cost: trials simulated and the commands they executed, each a mean per
+    # run (None unless every finished run counted it). Commands are the model's count: a cost to
+    # compare across machines, as no wall time can be.
+    mean_trials: float | None = None
+    mean_commands: float | None = None
 
     @property
     def complete(self) -> bool:
@@ -81,8 +86,14 @@ def summarize(store: Store, experiment_id: int, experiment: Experiment) -> list[
             train_fitness=best.best_fitness, test_fitness=best.test_fitness,
             nothing_fitness=nothing_fitness, test_fitness_runs=[r.test_fitness for r in done],
             measures=trial_measures(store.retest(best.id)), best_program=best.best_program,
+            mean_trials=_mean_if_counted([r.trials for r in done]),
+            mean_commands=_mean_if_counted([r.commands for r in done]),
         ))
     return out
+
+
+def _mean_if_counted(counts: list[int | None]) -> float | None:
+    return None if not counts or None in counts else float(np.mean(counts))
 
 
 def summary_rows(cells: list[CellSummary]) -> list[dict[str, Any]]:
@@ -101,6 +112,7 @@ def summary_rows(cells: list[CellSummary]) -> list[dict[str, Any]]:
             "pr_share": m.get("pr_share"),
             "pr_constant": None if m.get("pr_constant") is None or math.isnan(m["pr_constant"]) else m["pr_constant"],
             "hits": m.get("hits"), "final_distance": m.get("final_distance"),
+            "mean_trials": c.mean_trials, "mean_commands": c.mean_commands,
             "best_program": c.best_program,
         })
     return rows
