@@ -14,11 +14,13 @@ kernel skips because they repeat the previous one exactly (kernel.repeated_passe
 executed, as they would in a command-by-command interpreter such as the C one.
 
 The compiled figures are compared with the same code run with JIT disabled (measured in a child
-process started with NUMBA_DISABLE_JIT=1, on the random workload, whose command counts must agree),
-and with the targets of issue 14: half of what a plain C interpreter of the same semantics ran on
-this machine (78 M/s random, 184 M/s PR loop), i.e. 40 M/s and 92 M/s.
+process started with NUMBA_DISABLE_JIT=1, on the random workload, whose command counts must agree).
+With ``--c-reference PATH`` (a build of ../shared/perf/limit.c, a plain C interpreter of the same
+language; its README says how) the C figures on its two workloads are measured in the same
+sitting, each round of C beside a round of this evaluator, and the median ratio is printed:
+``../shared/perf/side_by_side.py`` measures the same way.
 
-    python benchmarks/bench_evaluator.py [--repeats N]
+    python benchmarks/bench_evaluator.py [--repeats N] [--c-reference /tmp/limit]
 
 Prints one JSON object.
 """
@@ -29,6 +31,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -37,7 +40,8 @@ import time
 import numpy as np
 
 POPULATION, LENGTH, TRIALS, POPULATIONS = 800, 30, 15, 5
-C_COMMANDS_PER_SECOND = {"random": 78e6, "pr-loop": 184e6}  # issue 14, this machine, one thread
+#: The C reference's arguments for the workload of the same name.
+C_WORKLOADS = {"random": ["800", "15"], "pr-loop": ["800", "15", "pr"]}
 
 
 def workload(name: str):
@@ -83,9 +87,31 @@ def measure(name: str, repeats: int) -> dict:
     }
 
 
+def c_commands_per_second(path: str, name: str) -> float:
+    out = subprocess.run([path, *C_WORKLOADS[name]], capture_output=True, text=True, check=True).stdout
+    return float(re.search(r"= ([\d.]+) M commands/s", out).group(1)) * 1e6
+
+
+def beside_c(path: str, rounds: int = 7) -> dict:
+    """Interleaved rounds: C (best of two runs), then this evaluator, per workload; the median ratio."""
+    out = {}
+    for name in C_WORKLOADS:
+        ratios, c_figures = [], []
+        for _ in range(rounds):
+            c = max(c_commands_per_second(path, name) for _ in range(2))
+            ours = measure(name, 3)["best_commands_per_second"]
+            ratios.append(ours / c)
+            c_figures.append(c)
+        out[name] = {"c_commands_per_second": round(statistics.median(c_figures)),
+                     "ratio_to_c": round(statistics.median(ratios), 2),
+                     "rounds": [round(r, 2) for r in ratios]}
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=15, help="timed rounds (compiled)")
+    parser.add_argument("--c-reference", help="a build of ../shared/perf/limit.c, run beside this evaluator")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -107,9 +133,9 @@ def main() -> None:
             "ms_per_population": round(f["ms_per_population"], 3),
             "executed_commands_per_population": f["commands_per_round"] // (POPULATIONS if name == "random" else 1),
         }
-        if name in C_COMMANDS_PER_SECOND:
-            out["workloads"][name]["ratio_to_c"] = round(f["commands_per_second"] / C_COMMANDS_PER_SECOND[name], 2)
-            out["workloads"][name]["target_met"] = f["commands_per_second"] >= 0.5 * C_COMMANDS_PER_SECOND[name]
+    if args.c_reference:
+        for name, beside in beside_c(args.c_reference).items():
+            out["workloads"][name].update(beside)
     out["interpreted_commands_per_second"] = round(interpreted["commands_per_second"])
     out["compiled_over_interpreted"] = round(figures["random"]["commands_per_second"]
                                              / interpreted["commands_per_second"], 1)
