@@ -6,6 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from monitorgp.config import to_dict
 from monitorgp.evolve import (
@@ -360,7 +362,7 @@ def test_duplication_copies_a_command_beside_itself_and_a_zero_weight_changes_no
     for position in range(4):  # one duplication at each position of a one-genome batch
         c, p = genome[None].copy(), np.array([[2, 4, 4]])
         _mutate_at(rng, c, p, np.array([[0, position]]), np.array([DUPLICATE]), DEFAULT_LANGUAGE.modulus_table(),
-                   UNIFORM.nop_share, _forced_eva3(UNIFORM), _TAKES_EVA)
+                   UNIFORM.nop_share, _forced_eva3(UNIFORM), _TAKES_EVA, False, False)
         expected = [*genome[: position + 1].tolist(), genome[position].tolist(), *genome[position + 1 :].tolist()][:4]
         assert c[0].tolist() == expected, position
         assert p[0].tolist() == [3 if position < 2 else 2, 4, 4]  # pointers after it follow
@@ -374,6 +376,123 @@ def test_duplication_copies_a_command_beside_itself_and_a_zero_weight_changes_no
     mutate(np.random.default_rng(6), a, b, 0.2, (1, 1, 1, 1, 1, 1))
     mutate(np.random.default_rng(6), a2, b2, 0.2, (1, 1, 1, 1, 1, 1, 0))
     assert np.array_equal(a, a2) and np.array_equal(b, b2)
+
+
+def test_an_insertion_into_a_nop_keeps_the_code_after_it():
+    from monitorgp.evolve.operators import insert_command
+
+    genome = np.array([[Op.SETCOURSEGOAL, 0, 0], [Op.MOVE, 0, 0], [Op.NOP, 0, 0], [Op.MONITOR, 3, 0],
+                       [Op.MOVE, 0, 0]])
+    c, p = genome.copy(), np.array([2, 3, 5])
+    insert_command(c, p, 1, int(Op.TURNLEFT), 0, 0, True)
+    # the NOP at 2 took the shift: the reading and the last MOVE are kept where they were
+    assert [int(x) for x in c[:, 0]] == [Op.SETCOURSEGOAL, Op.TURNLEFT, Op.MOVE, Op.MONITOR, Op.MOVE]
+    assert list(p) == [3, 3, 5]  # the segment that began at the NOP begins after the main program's last command
+    c, p = genome.copy(), np.array([2, 3, 5])
+    insert_command(c, p, 2, int(Op.TURNLEFT), 0, 0, True)  # on a NOP: it is overwritten, nothing shifts
+    assert [int(x) for x in c[:, 0]] == [Op.SETCOURSEGOAL, Op.MOVE, Op.TURNLEFT, Op.MONITOR, Op.MOVE]
+    assert list(p) == [2, 3, 5]
+    # no NOP at or after it: the last command falls off, as without the option
+    for j in (3, 4):
+        kept, dropped = genome.copy(), genome.copy()
+        pk, pd = np.array([1, 4, 4]), np.array([1, 4, 4])
+        insert_command(kept, pk, j, int(Op.TURNRIGHT), 0, 0, True)
+        insert_command(dropped, pd, j, int(Op.TURNRIGHT), 0, 0, False)
+        assert np.array_equal(kept, dropped) and np.array_equal(pk, pd)
+    # through mutate, insertion and duplication keep genomes legal
+    rng = np.random.default_rng(11)
+    commands, pointers = initial_population(rng, 300, 30, DEFAULT_LANGUAGE)
+    changed = mutate(rng, commands, pointers, 0.1, (0, 0, 0, 0, 1, 0, 1), insertion_room="nop")
+    assert changed.mean() > 0.9 and is_canonical(commands, pointers, 30)
+
+
+def test_pointer_mutation_reflects_at_the_ends_instead_of_wrapping():
+    from monitorgp.evolve.operators import _TAKES_EVA, POINTER, UNIFORM, _forced_eva3, _mutate_at
+
+    n, length = 2000, 6
+    commands = np.tile(np.array([[Op.MOVE, 0, 0]]), (n, length, 1))
+    where = np.stack([np.arange(n), np.zeros(n, dtype=np.int64)], axis=1)  # one pointer mutation per genome
+    kinds = np.full(n, POINTER)
+
+    def mutated(start, reflect):
+        pointers = np.full((n, 3), start)
+        _mutate_at(np.random.default_rng(13), commands.copy(), pointers, where, kinds,
+                   DEFAULT_LANGUAGE.modulus_table(), UNIFORM.nop_share, _forced_eva3(UNIFORM), _TAKES_EVA, False,
+                   reflect)
+        return pointers
+
+    for start, inside, other_end in ((length, length - 1, 0), (0, 1, length)):
+        wrapped, reflected = mutated(start, False), mutated(start, True)
+        assert set(np.unique(wrapped).tolist()) == {start, inside, other_end}
+        assert set(np.unique(reflected).tolist()) == {start, inside}  # never the other end
+        # the same draws: where the wrapped pointer stayed on its side, the reflected one agrees
+        near = wrapped != other_end
+        assert np.array_equal(wrapped[near], reflected[near])
+        assert (reflected[~near] == inside).all()
+
+
+def test_transposition_moves_a_block_within_its_segment():
+    from monitorgp.evolve.operators import segment_of, transpose_commands
+
+    a, b, c, d, e, f = ([Op.MOVE, 0, 0], [Op.TURNLEFT, 0, 0], [Op.TURNRIGHT, 0, 0], [Op.SETCOURSEGOAL, 0, 0],
+                        [Op.MONITOR, 3, 0], [Op.NOP, 0, 0])
+    genome = np.array([a, b, c, d, e, f])
+    pointers = np.array([4, 4, 6])  # main 0..3, the EVA 1 handler 4..5
+    assert segment_of(pointers, 6, 2) == (0, 4) and segment_of(pointers, 6, 4) == (4, 6)
+    g = genome.copy()
+    transpose_commands(g, pointers, 0, 2, 0.99)  # [a b] to the segment's last place
+    assert g.tolist() == [c, d, a, b, e, f]
+    g = genome.copy()
+    transpose_commands(g, pointers, 2, 4, 0.0)  # [c d] (the segment ends first) to its first place
+    assert g.tolist() == [c, d, a, b, e, f]
+    g = genome.copy()
+    transpose_commands(g, pointers, 1, 1, 0.5)  # [b] to place 2 of the places 0, 2, 3
+    assert g.tolist() == [a, c, b, d, e, f]
+    g = genome.copy()
+    transpose_commands(g, pointers, 4, 2, 0.3)  # a block that is its whole segment stays
+    assert g.tolist() == genome.tolist()
+    assert pointers.tolist() == [4, 4, 6]
+    # through mutate: every segment keeps its commands (in another order), pointers are untouched
+    rng = np.random.default_rng(14)
+    commands, pointers = initial_population(rng, 300, 30, DEFAULT_LANGUAGE)
+    before, pointers_before = commands.copy(), pointers.copy()
+    changed = mutate(rng, commands, pointers, 0.1, (0, 0, 0, 0, 0, 0, 0, 1))
+    assert changed.mean() > 0.9 and is_canonical(commands, pointers, 30)
+    assert np.array_equal(pointers, pointers_before)
+    assert (commands != before).any(axis=(1, 2)).mean() > 0.5
+    for i in range(300):
+        cuts = sorted({0, 30, *pointers[i].tolist()})
+        for lo, hi in zip(cuts, cuts[1:], strict=False):
+            assert sorted(map(tuple, commands[i, lo:hi].tolist())) == sorted(map(tuple, before[i, lo:hi].tolist()))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), length=st.integers(1, 40), rate=st.floats(0.0, 1.0),
+       room=st.sampled_from(["last", "nop"]), ends=st.sampled_from(["wrap", "reflect"]),
+       weights=st.lists(st.floats(0.0, 2.0), min_size=8, max_size=8).filter(lambda w: sum(w) > 0))
+def test_every_mutation_keeps_genomes_canonical_and_pointers_in_range(seed, length, rate, room, ends, weights):
+    rng = np.random.default_rng(seed)
+    commands, pointers = initial_population(rng, 20, length, DEFAULT_LANGUAGE)
+    mutate(rng, commands, pointers, rate, tuple(weights), DEFAULT_LANGUAGE, insertion_room=room, pointer_ends=ends)
+    assert is_canonical(commands, pointers, length)
+
+
+def test_the_variation_levers_are_deterministic_across_threads_and_a_resume():
+    params = replace(SMALL, max_generations=14, insert_weight=1.0, duplicate_weight=1.0, transpose_weight=1.0,
+                     insertion_room="nop", pointer_ends="reflect", mutation_rate=0.05)
+    def rows(result):
+        return [r.deterministic() for r in result.logbook]
+
+    whole = evolve(CONDITION, 6, params, threads=1)
+    assert rows(evolve(CONDITION, 6, params, threads=2)) == rows(whole)
+    piece = evolve(CONDITION, 6, params, max_new_generations=5, threads=2)
+    rest = evolve(CONDITION, 6, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=1)
+    assert (rest.best_genome, rest.best_fitness) == (whole.best_genome, whole.best_fitness)
+    assert rows(piece) + rows(rest) == rows(whole)
+    # and they change the search: the same seed without them goes another way
+    plain = evolve(CONDITION, 6, replace(params, transpose_weight=0.0, insertion_room="last", pointer_ends="wrap"),
+                   threads=1)
+    assert rows(plain) != rows(whole)
 
 
 def test_training_fitness_can_be_shaped_but_retests_use_the_model():
@@ -396,7 +515,8 @@ def test_paper_literal_settings_are_spec_section_6():
 
     assert (P.population, P.mutation_rate, P.crossover_rate, P.elite_fraction, P.tournament_size) == (800, 1 / 500, 0.1, 0.1, 2)
     assert (P.stagnation_limit, P.max_generations, P.training_pairs, P.training_noise) == (120, 1000, 15, "fixed")
-    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert (P.insertion_room, P.pointer_ends, P.final_selection_archive) == ("last", "wrap", False)
     assert (P.eva3_share, P.training_closeness_scale, P.max_mutation_rate, P.max_crossover_rate) == (0.25, None, 1 / 30, 0.5)
     assert P.reading_niche_fraction == 0
 
@@ -728,6 +848,27 @@ def test_a_run_with_an_archive_keeps_it_exact_and_resumes():
     plain = evolve(CONDITION, 4, replace(ARCHIVED, archive_share=0.0))
     assert plain.state.archive is None
     assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in whole.logbook]
+
+
+def test_the_final_selection_may_choose_among_the_archive_too():
+    params = replace(ARCHIVED, final_selection_pairs=60)
+    elite_only = evolve(CONDITION, 4, params, threads=1)
+    with_archive = evolve(CONDITION, 4, replace(params, final_selection_archive=True), threads=2)
+    # the search is the same; only the end chooses among more candidates, on the same pairs
+    assert [r.deterministic() for r in with_archive.logbook] == [r.deterministic() for r in elite_only.logbook]
+    archive = with_archive.state.archive
+    assert len(archive.filled) >= 3
+    assert with_archive.best_fitness >= elite_only.best_fitness
+    scorer = Scorer(CONDITION, 4, params)
+    members = scorer.model_fitness(archive.commands[archive.filled], archive.pointers[archive.filled],
+                                   scorer.selection_trials())
+    assert with_archive.best_fitness == max(elite_only.best_fitness, members.max())
+    assert with_archive.state.trials == elite_only.state.trials + 60 * len(archive.filled)
+    # resumed from before its end, it chooses the same
+    piece = evolve(CONDITION, 4, replace(params, final_selection_archive=True), max_new_generations=6)
+    rest = evolve(CONDITION, 4, replace(params, final_selection_archive=True),
+                  checkpoint=GAState.from_bytes(piece.state.to_bytes()))
+    assert (rest.best_genome, rest.best_fitness) == (with_archive.best_genome, with_archive.best_fitness)
 
 
 def test_a_shaped_tail_keeps_the_models_reward_near_the_goal_and_a_flatter_one_far_from_it():

@@ -161,7 +161,7 @@ def breed(params: GAParams, language: Language, state: GAState, rng: np.random.G
         parents = np.concatenate([parents, np.zeros(from_archive, dtype=parents.dtype)])
     changed = crossover(rng, children, crossover_rate)
     changed |= mutate(rng, children, children_pointers, mutation_rate, params.mutation_weights, language,
-                      params.command_distribution)
+                      params.command_distribution, params.insertion_room, params.pointer_ends)
     if from_archive:
         changed[offspring - from_archive :] = True
     return Offspring(np.concatenate([kept, parents]), np.concatenate([state.commands[kept], children]),
@@ -267,7 +267,8 @@ def final_selection(scorer: Scorer, state: GAState) -> GAState:
     the best program (a winner's curse). So at the end the elite and the best genome so far are
     scored on more pairs of the run's training stream (the training pairs first, then fresh ones;
     with ``final_selection_unseen``, fresh ones only), and the best there, with that score, is the
-    run's result. The score is the model's fitness, not the shaped training reward
+    run's result (with ``final_selection_archive``, the archive's members are candidates too). The
+    score is the model's fitness, not the shaped training reward
     (``training_closeness_scale``): shaping helps the search find a way to the goal, but the
     result is judged, as in the retest, by the fitness of SPEC §5. With ``final_selection_rounds``
     above 1 the choice is made by successive halving (:func:`successive_halving`).
@@ -279,6 +280,14 @@ def final_selection(scorer: Scorer, state: GAState) -> GAState:
     top = np.argsort(-state.fitness, kind="stable")[: max(1, scorer.params.elite_count)]
     commands = np.concatenate([state.best_commands[None], state.commands[top]])
     pointers = np.concatenate([state.best_pointers[None], state.pointers[top]])
+    archive = state.archive
+    if scorer.params.final_selection_archive and archive is not None:
+        # The archive's members are the best of behaviours the elite no longer holds (another
+        # reading count, another share moved by readings): on fresh pairs one of them may beat
+        # an elite of near-clones that all fit the same training noise.
+        filled = archive.filled
+        commands = np.concatenate([commands, archive.commands[filled]])
+        pointers = np.concatenate([pointers, archive.pointers[filled]])
     if scorer.params.final_selection_rounds == 1:
         scores = scorer.model_fitness(commands, pointers, scorer.selection_trials())
         best = int(np.argmax(scores))

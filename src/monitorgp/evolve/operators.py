@@ -16,8 +16,17 @@ from numba import njit
 
 from ..language import DEFAULT_LANGUAGE, OPCODE_COUNT, Language, Op
 
-MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete", "duplicate")
-REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE, DUPLICATE = range(len(MUTATION_KINDS))
+MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete", "duplicate", "transpose")
+REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE, DUPLICATE, TRANSPOSE = range(len(MUTATION_KINDS))
+#: How an insertion or a duplication makes room: the genome's last command falls off, or the
+#: first NOP at or after the new command is overwritten (the last falls off only in a genome
+#: with no NOP there), so that the code after it is kept: linear GP's maximum-length rule.
+INSERTION_ROOMS = ("last", "nop")
+#: What a pointer mutation does past an end of 0..L: wraps to the other end (L + 1 → 0, which
+#: empties the main program), or reflects (L + 1 → L − 1).
+POINTER_ENDS = ("wrap", "reflect")
+#: The most commands a transposition moves.
+MAX_TRANSPOSED = 4
 
 
 @dataclass(frozen=True)
@@ -151,6 +160,8 @@ def mutate(
     weights: tuple[float, ...],
     language: Language = DEFAULT_LANGUAGE,
     distribution: CommandDistribution = UNIFORM,
+    insertion_room: str = "last",
+    pointer_ends: str = "wrap",
 ) -> np.ndarray:
     """Point mutations in place; returns which individuals changed.
 
@@ -160,8 +171,15 @@ def mutate(
     (wrapping in 0..L); raise or lower its opcode by one, keeping its operands where they fit;
     insert a random command before it (the rest shifts right, the last command falls off, handler
     pointers after it follow); delete it (the rest shifts left, a NOP fills the end); duplicate it
-    (a copy enters before it, shifting as an insertion does). Weights of kinds beyond those given
-    are 0 (a kind of weight 0 changes no draw: the choice of kind reads the same uniforms).
+    (a copy enters before it, shifting as an insertion does); transpose it (it and up to
+    MAX_TRANSPOSED − 1 commands after it, within its segment, move to another place of the same
+    segment: a loop's body is the rest of its segment, so the order of commands is meaning).
+    Weights of kinds beyond those given are 0 (a kind of weight 0 changes no draw: the choice of
+    kind reads the same uniforms).
+
+    ``insertion_room`` and ``pointer_ends`` (INSERTION_ROOMS, POINTER_ENDS) choose how an
+    insertion makes room and what a pointer does at the ends; the first of each is the rule
+    stored runs were made with.
     """
     n, length, _ = commands.shape
     hit = rng.random((n, length)) < rate
@@ -173,13 +191,17 @@ def mutate(
     p = np.zeros(len(MUTATION_KINDS))
     p[: len(weights)] = weights
     kinds = rng.choice(len(MUTATION_KINDS), size=len(where), p=p / p.sum())
+    if insertion_room not in INSERTION_ROOMS or pointer_ends not in POINTER_ENDS:
+        raise ValueError(f"insertion_room must be one of {INSERTION_ROOMS} and pointer_ends one of {POINTER_ENDS}, "
+                         f"got {insertion_room!r} and {pointer_ends!r}")
     _mutate_at(rng, commands, pointers, where, kinds, language.modulus_table(), distribution.nop_share,
-               _forced_eva3(distribution), _TAKES_EVA)
+               _forced_eva3(distribution), _TAKES_EVA, insertion_room == "nop", pointer_ends == "reflect")
     return hit.any(axis=1)
 
 
 @njit(cache=True)
-def _mutate_at(rng, commands, pointers, where, kinds, moduli, nop_share, forced_eva3, takes_eva):
+def _mutate_at(rng, commands, pointers, where, kinds, moduli, nop_share, forced_eva3, takes_eva, into_nop,
+               reflect):
     """The mutations of mutate(), one by one, in order: position (i, j) by kind."""
     length = commands.shape[1]
     for m in range(where.shape[0]):
@@ -203,7 +225,12 @@ def _mutate_at(rng, commands, pointers, where, kinds, moduli, nop_share, forced_
         elif kind == POINTER:
             k = rng.integers(0, 3)
             step = 1 if rng.random() < 0.5 else -1
-            pointers[i, k] = (pointers[i, k] + step) % (length + 1)
+            moved = pointers[i, k] + step
+            if not reflect:
+                moved %= length + 1
+            elif moved < 0 or moved > length:
+                moved = pointers[i, k] - step if length > 0 else 0
+            pointers[i, k] = moved
         elif kind == OPCODE:
             step = 1 if rng.random() < 0.5 else -1
             new = (op + step) % OPCODE_COUNT
@@ -212,19 +239,32 @@ def _mutate_at(rng, commands, pointers, where, kinds, moduli, nop_share, forced_
             commands[i, j, 2] %= moduli[new, 1]
         elif kind == INSERT:
             op, a, b = _draw_command(rng, moduli, nop_share, forced_eva3, takes_eva)
-            insert_command(commands[i], pointers[i], j, op, a, b)
+            insert_command(commands[i], pointers[i], j, op, a, b, into_nop)
         elif kind == DELETE:
             delete_command(commands[i], pointers[i], j)
         elif kind == DUPLICATE:
-            insert_command(commands[i], pointers[i], j, commands[i, j, 0], commands[i, j, 1], commands[i, j, 2])
+            insert_command(commands[i], pointers[i], j, commands[i, j, 0], commands[i, j, 1], commands[i, j, 2],
+                           into_nop)
+        elif kind == TRANSPOSE:
+            size = rng.integers(1, MAX_TRANSPOSED + 1)
+            to = rng.random()
+            transpose_commands(commands[i], pointers[i], j, size, to)
 
 
 @njit(cache=True)
-def insert_command(commands, pointers, j, op, a, b):
+def insert_command(commands, pointers, j, op, a, b, into_nop=False):
     """Put the command (op, a, b) at position j of one genome, in place: later commands shift
-    right (the last falls off) and handler pointers after j follow them (capped at the length)."""
+    right and handler pointers among them follow (capped at the length). The last command falls
+    off; with ``into_nop`` the shift ends instead at the first NOP at or after j, which the
+    command before it overwrites (the last falls off only when there is none)."""
     length = commands.shape[0]
-    for k in range(length - 1, j, -1):
+    end = length - 1  # the position whose command is lost
+    if into_nop:
+        for q in range(j, length):
+            if commands[q, 0] == _NOP:
+                end = q
+                break
+    for k in range(end, j, -1):
         commands[k, 0] = commands[k - 1, 0]
         commands[k, 1] = commands[k - 1, 1]
         commands[k, 2] = commands[k - 1, 2]
@@ -232,8 +272,53 @@ def insert_command(commands, pointers, j, op, a, b):
     commands[j, 1] = a
     commands[j, 2] = b
     for k in range(pointers.shape[0]):
-        if pointers[k] > j:
-            pointers[k] = min(pointers[k] + 1, length)
+        # a segment starting in j+1..end starts one later; a pointer of L stays L
+        if j < pointers[k] <= end:
+            pointers[k] += 1
+
+
+@njit(cache=True)
+def segment_of(pointers, length, j):
+    """(start, end) of the segment holding position j: the main program or a handler, as the
+    genome's canonical pointers (0..L) cut it."""
+    start = 0
+    end = length
+    for k in range(pointers.shape[0]):
+        p = pointers[k]
+        if p <= j and p > start:
+            start = p
+        if p > j and p < end:
+            end = p
+    return start, end
+
+
+@njit(cache=True)
+def transpose_commands(commands, pointers, j, size, to):
+    """Move the block of ``size`` commands from position j (fewer where its segment ends first) to
+    another place in the same segment, in place; ``to`` in [0, 1) picks the place among the others
+    uniformly. Pointers do not change: the segment keeps its commands, in another order."""
+    start, end = segment_of(pointers, commands.shape[0], j)
+    size = min(size, end - j)
+    places = end - start - size  # block starts other than j
+    if places <= 0:
+        return
+    d = start + int(to * places)
+    if d >= j:
+        d += 1  # skip j itself
+    block = commands[j:j + size].copy()
+    if d < j:
+        # commands d..j-1 move right by size
+        for k in range(j - 1, d - 1, -1):
+            for f in range(3):
+                commands[k + size, f] = commands[k, f]
+    else:
+        # commands j+size..d+size-1 move left by size
+        for k in range(j + size, d + size):
+            for f in range(3):
+                commands[k - size, f] = commands[k, f]
+    for k in range(size):
+        for f in range(3):
+            commands[d + k, f] = block[k, f]
 
 
 @njit(cache=True)

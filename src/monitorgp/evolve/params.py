@@ -178,6 +178,18 @@ TABLE: tuple[Parameter, ...] = (
     _added_later("duplicate_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
                  "weight of duplication: a copy of the command enters beside it, the ones after shift (the last "
                  "falls off); a run of MOVEs, a blind approach, grows a step at a time", at_least(0), neutral=0.0),
+    _added_later("transpose_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                 "weight of block transposition: the command and up to three after it, within its segment, move "
+                 "to another place of the same segment (a loop's body is the rest of its segment, so order is "
+                 "meaning)", at_least(0), neutral=0.0),
+    _added_later("insertion_room", ("last", "last", "last", "last", "last", "last"),
+                 "how an insertion or a duplication makes room: the genome's last command falls off ('last'), or "
+                 "the first NOP at or after it is overwritten and the code after that NOP is kept ('nop'; the last "
+                 "falls off only in a genome with no NOP there)", one_of("last", "nop"), neutral="last"),
+    _added_later("pointer_ends", ("wrap", "wrap", "wrap", "wrap", "wrap", "wrap"),
+                 "a handler pointer mutated past an end of 0..L: wraps to the other end ('wrap': L + 1 becomes 0, "
+                 "which empties the main program) or reflects ('reflect': L + 1 becomes L − 1)",
+                 one_of("wrap", "reflect"), neutral="wrap"),
     Parameter("initial_nop_share", (1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11), "probability of NOP in a random command",
               PROBABILITY, stored=1 / 11),
     Parameter("eva3_share", (0.25, 0.5, 0.5, 0.5, 0.5, 0.5),
@@ -201,6 +213,10 @@ TABLE: tuple[Parameter, ...] = (
     _added_later("final_selection_unseen", (False, False, False, True, False, False),
                  "whether those pairs are all unseen by the search, so that the result's score is an honest "
                  "estimate (false: they begin with the training pairs)", boolean, neutral=False),
+    _added_later("final_selection_archive", (False, False, False, False, False, False),
+                 "whether the final selection's candidates include the behaviour archive's members (the best "
+                 "genome of each behaviour cell) beside the final elite and the best so far (with archive_share 0 "
+                 "there is no archive)", boolean, neutral=False),
     _added_later("report_pairs", (0, 0, 0, 0, 5000, 5000),
                  "at the end, the run's result is also scored on this many pairs of its training stream that "
                  "neither the search nor the final selection saw: its reported fitness, an honest estimate by which "
@@ -257,6 +273,9 @@ class GAParams:
     insert_weight: float = _field("insert_weight")
     delete_weight: float = _field("delete_weight")
     duplicate_weight: float = _field("duplicate_weight")
+    transpose_weight: float = _field("transpose_weight")
+    insertion_room: Literal["last", "nop"] = _field("insertion_room")
+    pointer_ends: Literal["wrap", "reflect"] = _field("pointer_ends")
     initial_nop_share: float = _field("initial_nop_share")
     eva3_share: float = _field("eva3_share")
     training_closeness_scale: float | None = _field("training_closeness_scale")
@@ -264,6 +283,7 @@ class GAParams:
     final_selection_pairs: int = _field("final_selection_pairs")
     final_selection_rounds: int = _field("final_selection_rounds")
     final_selection_unseen: bool = _field("final_selection_unseen")
+    final_selection_archive: bool = _field("final_selection_archive")
     report_pairs: int = _field("report_pairs")
     archive_share: float = _field("archive_share")
 
@@ -310,7 +330,7 @@ class GAParams:
     def mutation_weights(self) -> tuple[float, ...]:
         """Weights of the mutation kinds, in the order of evolve.operators.MUTATION_KINDS."""
         return (self.replace_weight, self.operand_weight, self.pointer_weight, self.opcode_weight,
-                self.insert_weight, self.delete_weight, self.duplicate_weight)
+                self.insert_weight, self.delete_weight, self.duplicate_weight, self.transpose_weight)
 
     @property
     def selection_span(self) -> int:
