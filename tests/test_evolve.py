@@ -466,10 +466,76 @@ def test_transposition_moves_a_block_within_its_segment():
             assert sorted(map(tuple, commands[i, lo:hi].tolist())) == sorted(map(tuple, before[i, lo:hi].tolist()))
 
 
+def _same_but_steps(a, b):
+    """Whether two programs' evaluations agree in everything but the steps taken."""
+    from monitorgp.sim import kernel
+
+    keep = [i for i in range(a.measures.shape[-1]) if i != kernel.M_STEPS]
+    return np.array_equal(a.measures[..., keep], b.measures[..., keep])
+
+
+def test_unrolling_writes_a_trailing_loop_out_and_rolling_writes_it_back():
+    from monitorgp.evolve.operators import unroll_or_roll
+
+    scg, move, left, nop = [Op.SETCOURSEGOAL, 0, 0], [Op.MOVE, 0, 0], [Op.TURNLEFT, 0, 0], [Op.NOP, 0, 0]
+    monitor, stop = [Op.MONITOR, 3, 0], [Op.IF_STOP, 3, 20]
+    # main: SETCOURSEGOAL, LOOP 3 TIMES / MOVE / TURNLEFT; the EVA 1 handler: NOP MONITOR NOP NOP NOP IF
+    genome = np.array([scg, [Op.LOOP_TIMES, 2, 0], move, left, nop, monitor, nop, nop, nop, stop])
+    pointers = np.array([4, 10, 10])
+    c, p = genome.copy(), pointers.copy()
+    assert unroll_or_roll(c, p, 1, 10)
+    # the body's three copies; the three places from the handler's last NOPs; the handler follows
+    assert c.tolist() == [scg, move, left, move, left, move, left, nop, monitor, stop]
+    assert p.tolist() == [7, 10, 10]
+    r, rp = c.copy(), p.copy()
+    assert unroll_or_roll(r, rp, 1, 10)  # rolled back: the freed places are NOPs before the loop
+    assert r.tolist() == [scg, nop, nop, nop, [Op.LOOP_TIMES, 2, 0], move, left, nop, monitor, stop]
+    assert rp.tolist() == [7, 10, 10]
+    # without room, or with a loop in the body, nothing changes
+    crowded = genome.copy()
+    crowded[4:9] = [monitor] * 5
+    assert not unroll_or_roll(crowded, pointers.copy(), 1, 10)
+    nested = genome.copy()
+    nested[3] = [Op.LOOP_TIMES, 1, 0]
+    assert not unroll_or_roll(nested, pointers.copy(), 1, 10)
+    assert not unroll_or_roll(genome.copy(), pointers.copy(), 2, 10)  # MOVE TURNLEFT: no copies to roll
+    # each form does what the other does: the same moves, turns, readings and stops
+    trials = CONDITION.trials(3, 40)
+    batch = GenomeBatch.uniform(np.stack([genome, c, r]), np.stack([pointers, p, rp]))
+    runs = [evaluate(batch.slice(i, i + 1), trials) for i in range(3)]
+    assert _same_but_steps(runs[0], runs[1]) and _same_but_steps(runs[0], runs[2])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), length=st.integers(2, 30), nop_share=st.floats(0.0, 0.8))
+def test_unrolling_and_rolling_keep_what_a_program_does(seed, length, nop_share):
+    from monitorgp.evolve.operators import unroll_or_roll
+    from monitorgp.sim import kernel
+
+    rng = np.random.default_rng(seed)
+    commands, pointers = initial_population(rng, 12, length, DEFAULT_LANGUAGE, CommandDistribution(nop_share))
+    # loops over straight code at the ends of segments, as evolution builds them
+    commands[:, -3:] = [[Op.LOOP_TIMES, rng.integers(0, 10), 0], [Op.MOVE, 0, 0], [Op.MOVE, 0, 0]][-min(3, length):]
+    trials = CONDITION.trials(seed % 1000, 6)
+    for i in range(len(commands)):
+        for j in range(length):
+            c, p = commands[i].copy(), pointers[i].copy()
+            if not unroll_or_roll(c, p, j, 10):
+                assert np.array_equal(c, commands[i]) and np.array_equal(p, pointers[i])
+                continue
+            assert is_canonical(c, p, length)
+            before = evaluate(GenomeBatch.uniform(commands[i][None], pointers[i][None]), trials)
+            after = evaluate(GenomeBatch.uniform(c[None], p[None]), trials)
+            within = (before.measures[..., kernel.M_END_REASON] != kernel.END_BUDGET) & (
+                after.measures[..., kernel.M_END_REASON] != kernel.END_BUDGET)
+            keep = [k for k in range(len(kernel.MEASURE_NAMES)) if k not in (kernel.M_STEPS, kernel.M_END_REASON)]
+            assert np.array_equal(before.measures[within][:, keep], after.measures[within][:, keep]), (i, j)
+
+
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), length=st.integers(1, 40), rate=st.floats(0.0, 1.0),
        room=st.sampled_from(["last", "nop"]), ends=st.sampled_from(["wrap", "reflect"]),
-       weights=st.lists(st.floats(0.0, 2.0), min_size=8, max_size=8).filter(lambda w: sum(w) > 0))
+       weights=st.lists(st.floats(0.0, 2.0), min_size=9, max_size=9).filter(lambda w: sum(w) > 0))
 def test_every_mutation_keeps_genomes_canonical_and_pointers_in_range(seed, length, rate, room, ends, weights):
     rng = np.random.default_rng(seed)
     commands, pointers = initial_population(rng, 20, length, DEFAULT_LANGUAGE)
@@ -479,7 +545,7 @@ def test_every_mutation_keeps_genomes_canonical_and_pointers_in_range(seed, leng
 
 def test_the_variation_levers_are_deterministic_across_threads_and_a_resume():
     params = replace(SMALL, max_generations=14, insert_weight=1.0, duplicate_weight=1.0, transpose_weight=1.0,
-                     insertion_room="nop", pointer_ends="reflect", mutation_rate=0.05)
+                     unroll_weight=1.0, insertion_room="nop", pointer_ends="reflect", mutation_rate=0.05)
     def rows(result):
         return [r.deterministic() for r in result.logbook]
 
@@ -490,8 +556,8 @@ def test_the_variation_levers_are_deterministic_across_threads_and_a_resume():
     assert (rest.best_genome, rest.best_fitness) == (whole.best_genome, whole.best_fitness)
     assert rows(piece) + rows(rest) == rows(whole)
     # and they change the search: the same seed without them goes another way
-    plain = evolve(CONDITION, 6, replace(params, transpose_weight=0.0, insertion_room="last", pointer_ends="wrap"),
-                   threads=1)
+    plain = evolve(CONDITION, 6, replace(params, transpose_weight=0.0, unroll_weight=0.0, insertion_room="last",
+                                         pointer_ends="wrap"), threads=1)
     assert rows(plain) != rows(whole)
 
 
@@ -515,7 +581,7 @@ def test_paper_literal_settings_are_spec_section_6():
 
     assert (P.population, P.mutation_rate, P.crossover_rate, P.elite_fraction, P.tournament_size) == (800, 1 / 500, 0.1, 0.1, 2)
     assert (P.stagnation_limit, P.max_generations, P.training_pairs, P.training_noise) == (120, 1000, 15, "fixed")
-    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert (P.insertion_room, P.pointer_ends, P.final_selection_archive) == ("last", "wrap", False)
     assert (P.eva3_share, P.training_closeness_scale, P.max_mutation_rate, P.max_crossover_rate) == (0.25, None, 1 / 30, 0.5)
     assert P.reading_niche_fraction == 0

@@ -73,7 +73,7 @@ STORED_BEFORE = {
     "training_pairs": 15, "test_pairs": 30, "training_noise": "fixed", "resample_interval": 1, "fitness_memory": False,
     "race_pairs": 0,
     "replace_weight": 1.0, "operand_weight": 1.0, "pointer_weight": 1.0, "opcode_weight": 0.0,
-    "insert_weight": 0.0, "delete_weight": 0.0, "duplicate_weight": 0.0, "transpose_weight": 0.0,
+    "insert_weight": 0.0, "delete_weight": 0.0, "duplicate_weight": 0.0, "transpose_weight": 0.0, "unroll_weight": 0.0,
     "insertion_room": "last", "pointer_ends": "wrap", "initial_nop_share": 1 / 11,
     "eva3_share": 0.25,
     "training_closeness_scale": None, "training_tail_weight": 0.0, "final_selection_pairs": 0, "final_selection_rounds": 1,

@@ -16,8 +16,8 @@ from numba import njit
 
 from ..language import DEFAULT_LANGUAGE, OPCODE_COUNT, Language, Op
 
-MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete", "duplicate", "transpose")
-REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE, DUPLICATE, TRANSPOSE = range(len(MUTATION_KINDS))
+MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete", "duplicate", "transpose", "unroll")
+REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE, DUPLICATE, TRANSPOSE, UNROLL = range(len(MUTATION_KINDS))
 #: How an insertion or a duplication makes room: the genome's last command falls off, or the
 #: first NOP at or after the new command is overwritten (the last falls off only in a genome
 #: with no NOP there), so that the code after it is kept: linear GP's maximum-length rule.
@@ -44,6 +44,8 @@ class CommandDistribution:
 
 UNIFORM = CommandDistribution()
 _NOP = int(Op.NOP)
+_LOOP_TIMES = int(Op.LOOP_TIMES)
+_LOOP_EVA = int(Op.LOOP_EVA)
 #: Whether an opcode takes an EVA operand, by opcode.
 _TAKES_EVA = np.isin(np.arange(OPCODE_COUNT), [int(o) for o in (Op.MONITOR, Op.LOOP_EVA, Op.IF_STOP, Op.ENABLE,
                                                                Op.DISABLE)])
@@ -173,8 +175,9 @@ def mutate(
     pointers after it follow); delete it (the rest shifts left, a NOP fills the end); duplicate it
     (a copy enters before it, shifting as an insertion does); transpose it (it and up to
     MAX_TRANSPOSED − 1 commands after it, within its segment, move to another place of the same
-    segment: a loop's body is the rest of its segment, so the order of commands is meaning).
-    Weights of kinds beyond those given are 0 (a kind of weight 0 changes no draw: the choice of
+    segment: a loop's body is the rest of its segment, so the order of commands is meaning);
+    unroll or roll it (:func:`unroll_or_roll`: a trailing ``LOOP k TIMES`` written out as its
+    copies, or copies rolled into one). Weights of kinds beyond those given are 0 (a kind of weight 0 changes no draw: the choice of
     kind reads the same uniforms).
 
     ``insertion_room`` and ``pointer_ends`` (INSERTION_ROOMS, POINTER_ENDS) choose how an
@@ -249,6 +252,8 @@ def _mutate_at(rng, commands, pointers, where, kinds, moduli, nop_share, forced_
             size = rng.integers(1, MAX_TRANSPOSED + 1)
             to = rng.random()
             transpose_commands(commands[i], pointers[i], j, size, to)
+        elif kind == UNROLL:
+            unroll_or_roll(commands[i], pointers[i], j, moduli[_LOOP_TIMES, 0])
 
 
 @njit(cache=True)
@@ -336,6 +341,107 @@ def delete_command(commands, pointers, j):
     for k in range(pointers.shape[0]):
         if pointers[k] > j:
             pointers[k] -= 1
+
+
+@njit(cache=True)
+def _straight(commands, first, last):
+    """Whether commands first … last − 1 hold no loop (each runs once, in order, when reached)."""
+    for k in range(first, last):
+        if commands[k, 0] == _LOOP_TIMES or commands[k, 0] == _LOOP_EVA:
+            return False
+    return True
+
+
+@njit(cache=True)
+def unroll_or_roll(commands, pointers, j, loop_max):
+    """Unroll the loop at position j, or roll the commands from j, in place, where that keeps what
+    the program does; otherwise change nothing. Returns whether the genome changed.
+
+    A loop runs to the end of its segment, so nothing can follow ``LOOP k TIMES`` and a body
+    written out can grow commands after it: the step from one form to the other, which no
+    insertion makes without losing on the way, is one mutation here.
+
+    * *Unroll*: a ``LOOP k TIMES`` at j whose body, the rest of its segment, holds no loop becomes
+      the body's k copies. The k·b − b − 1 more places come from NOPs elsewhere in the genome
+      (the segment's own before j first, nearest first, then the others from the genome's end);
+      without enough NOPs nothing changes. Handler pointers follow the commands.
+    * *Roll*: commands j … the segment's end that are r ≥ 2 copies of a block without loops
+      (the shortest such block, r at most ``loop_max``) become ``LOOP r TIMES`` and the block,
+      preceded by NOPs for the places freed, so that no pointer moves.
+
+    The moves, turns, readings and stops are the same, in the same order; only the steps differ
+    (a LOOP command and a NOP each take one, as every command does), so a program near the step
+    budget may end differently.
+    """
+    length = commands.shape[0]
+    start, end = segment_of(pointers, length, j)
+    if commands[j, 0] == _LOOP_TIMES:
+        body = end - (j + 1)
+        count = commands[j, 1] + 1
+        if body < 1 or not _straight(commands, j + 1, end):
+            return False
+        extra = count * body - body - 1
+        if extra < 0:  # LOOP 1 TIMES: its body alone, and a NOP before it
+            commands[j, 0], commands[j, 1], commands[j, 2] = _NOP, 0, 0
+            return True
+        # the NOPs that make room: the segment's own before j (nearest first), then from the end
+        removed = np.zeros(length, dtype=np.bool_)
+        found = 0
+        for q in range(j - 1, start - 1, -1):
+            if found < extra and commands[q, 0] == _NOP:
+                removed[q] = True
+                found += 1
+        for q in range(length - 1, -1, -1):
+            if found < extra and (q < start or q >= end) and commands[q, 0] == _NOP and not removed[q]:
+                removed[q] = True
+                found += 1
+        if found < extra:
+            return False
+        out = np.empty_like(commands)
+        new_at = np.zeros(length + 1, dtype=np.int64)  # where each old position's boundary goes
+        n = 0
+        for q in range(length):
+            new_at[q] = n
+            if removed[q] or j < q < end:
+                continue
+            if q == j:
+                for _ in range(count):
+                    for k in range(j + 1, end):
+                        out[n, 0], out[n, 1], out[n, 2] = commands[k, 0], commands[k, 1], commands[k, 2]
+                        n += 1
+            else:
+                out[n, 0], out[n, 1], out[n, 2] = commands[q, 0], commands[q, 1], commands[q, 2]
+                n += 1
+        new_at[length] = n
+        for k in range(pointers.shape[0]):
+            pointers[k] = new_at[pointers[k]]
+        commands[:, :] = out
+        return True
+    span = end - j
+    for block in range(1, span // 2 + 1):
+        if span % block != 0 or span // block > loop_max:
+            continue
+        if not _straight(commands, j, j + block):
+            return False
+        same = True
+        for q in range(j + block, end):
+            if (commands[q, 0] != commands[q - block, 0] or commands[q, 1] != commands[q - block, 1]
+                    or commands[q, 2] != commands[q - block, 2]):
+                same = False
+                break
+        if not same:
+            continue
+        copies = span // block
+        freed = span - block - 1
+        kept = commands[j:j + block].copy()
+        for q in range(j, j + freed):
+            commands[q, 0], commands[q, 1], commands[q, 2] = _NOP, 0, 0
+        at = j + freed
+        commands[at, 0], commands[at, 1], commands[at, 2] = _LOOP_TIMES, copies - 1, 0
+        for k in range(block):
+            commands[at + 1 + k, 0], commands[at + 1 + k, 1], commands[at + 1 + k, 2] = kept[k, 0], kept[k, 1], kept[k, 2]
+        return True
+    return False
 
 
 def warm_up() -> None:

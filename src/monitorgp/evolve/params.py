@@ -182,6 +182,11 @@ TABLE: tuple[Parameter, ...] = (
                  "weight of block transposition: the command and up to three after it, within its segment, move "
                  "to another place of the same segment (a loop's body is the rest of its segment, so order is "
                  "meaning)", at_least(0), neutral=0.0),
+    _added_later("unroll_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                 "weight of unrolling and rolling: a LOOP k TIMES that ends its segment, over commands without a "
+                 "loop, written out as its k copies (room from NOPs elsewhere), or such copies rolled back into a "
+                 "loop; the same moves, turns and readings, so a shape that fills the genome can change form in "
+                 "one step", at_least(0), neutral=0.0),
     _added_later("insertion_room", ("last", "last", "last", "last", "last", "last"),
                  "how an insertion or a duplication makes room: the genome's last command falls off ('last'), or "
                  "the first NOP at or after it is overwritten and the code after that NOP is kept ('nop'; the last "
@@ -274,6 +279,7 @@ class GAParams:
     delete_weight: float = _field("delete_weight")
     duplicate_weight: float = _field("duplicate_weight")
     transpose_weight: float = _field("transpose_weight")
+    unroll_weight: float = _field("unroll_weight")
     insertion_room: Literal["last", "nop"] = _field("insertion_room")
     pointer_ends: Literal["wrap", "reflect"] = _field("pointer_ends")
     initial_nop_share: float = _field("initial_nop_share")
@@ -330,7 +336,8 @@ class GAParams:
     def mutation_weights(self) -> tuple[float, ...]:
         """Weights of the mutation kinds, in the order of evolve.operators.MUTATION_KINDS."""
         return (self.replace_weight, self.operand_weight, self.pointer_weight, self.opcode_weight,
-                self.insert_weight, self.delete_weight, self.duplicate_weight, self.transpose_weight)
+                self.insert_weight, self.delete_weight, self.duplicate_weight, self.transpose_weight,
+                self.unroll_weight)
 
     @property
     def selection_span(self) -> int:
