@@ -545,7 +545,8 @@ def test_every_mutation_keeps_genomes_canonical_and_pointers_in_range(seed, leng
 
 def test_the_variation_levers_are_deterministic_across_threads_and_a_resume():
     params = replace(SMALL, max_generations=14, insert_weight=1.0, duplicate_weight=1.0, transpose_weight=1.0,
-                     unroll_weight=1.0, insertion_room="nop", pointer_ends="reflect", mutation_rate=0.05)
+                     unroll_weight=1.0, insertion_room="nop", pointer_ends="reflect", mutation_rate=0.05,
+                     training_strata=True)
     def rows(result):
         return [r.deterministic() for r in result.logbook]
 
@@ -557,7 +558,7 @@ def test_the_variation_levers_are_deterministic_across_threads_and_a_resume():
     assert rows(piece) + rows(rest) == rows(whole)
     # and they change the search: the same seed without them goes another way
     plain = evolve(CONDITION, 6, replace(params, transpose_weight=0.0, unroll_weight=0.0, insertion_room="last",
-                                         pointer_ends="wrap"), threads=1)
+                                         pointer_ends="wrap", training_strata=False), threads=1)
     assert rows(plain) != rows(whole)
 
 
@@ -914,6 +915,47 @@ def test_a_run_with_an_archive_keeps_it_exact_and_resumes():
     plain = evolve(CONDITION, 4, replace(ARCHIVED, archive_share=0.0))
     assert plain.state.archive is None
     assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in whole.logbook]
+
+
+def test_stratified_training_starts_cover_the_range_and_keep_everything_else():
+    from scipy import stats
+
+    from monitorgp.sim import stratified
+
+    lo, hi = CONDITION.distance
+    trials = CONDITION.trials(21, 120)
+    spread = stratified(trials, CONDITION.distance, (15, 105), 21)
+    for first, n in ((0, 15), (15, 105)):  # each group holds one start in each n-th of the range
+        d = spread.pairs.start_distance[first:first + n]
+        assert sorted(np.floor((d - lo) / (hi - lo) * n).astype(int).tolist()) == list(range(n))
+        # and keeps the pair's place within its stratum: the i.i.d. draw, rescaled
+        u = (trials.pairs.start_distance[first:first + n] - lo) / (hi - lo)
+        assert np.allclose(((d - lo) / (hi - lo) * n) % 1.0, u, atol=1e-9)
+    p, q = spread.pairs, trials.pairs
+    for name in ("goal_x", "goal_y", "heading", "goal_direction"):
+        assert np.array_equal(getattr(p, name), getattr(q, name))
+    assert spread.normals is trials.normals
+    # each start lies on its face's normal through the goal, at its distance (as drawn pairs do)
+    assert np.allclose(np.hypot(p.start_x - p.goal_x, p.start_y - p.goal_y), p.start_distance)
+    assert np.allclose(np.hypot(q.start_x - p.start_x, q.start_y - p.start_y),
+                       np.abs(q.start_distance - p.start_distance))
+    # over many seeds the starts are still uniform on the range
+    pooled = np.concatenate([stratified(CONDITION.trials(s, 40), CONDITION.distance, (40,), s).pairs.start_distance
+                             for s in range(50)])
+    assert stats.kstest((pooled - lo) / (hi - lo), "uniform").pvalue > 1e-3
+    # a raced run scores its race and the rest on the strata; every other set of pairs stays i.i.d.
+    from monitorgp.evolve import RACED_DUP
+
+    scorer = Scorer(CONDITION, 21, replace(RACED_DUP, training_strata=True))
+    plain = Scorer(CONDITION, 21, RACED_DUP)
+    assert np.array_equal(scorer.fixed_trials().pairs.start_distance, spread.pairs.start_distance)
+    first, rest = scorer.race_trials()
+    assert np.array_equal(first.pairs.start_x, spread.pairs.start_x[:15])
+    assert np.array_equal(rest.pairs.start_x, spread.pairs.start_x[15:])
+    assert np.array_equal(scorer.selection_trials().pairs.start_x, plain.selection_trials().pairs.start_x)
+    assert np.array_equal(scorer.report_trials().pairs.start_x, plain.report_trials().pairs.start_x)
+    with pytest.raises(ValueError):
+        stratified(trials, CONDITION.distance, (100,), 21)
 
 
 def test_the_final_selection_may_choose_among_the_archive_too():

@@ -156,6 +156,11 @@ TABLE: tuple[Parameter, ...] = (
                  "with resampled noise, an unchanged survivor's fitness is the mean over every draw it has met "
                  "(implicit averaging with memory: a lucky draw is found out by the next), not the last draw's",
                  boolean, neutral=False),
+    _added_later("training_strata", (False, False, False, False, False, False),
+                 "whether the training starts are spread over strata of the distance range, one start in each "
+                 "n-th of it (with racing, the raced first pairs and the rest each cover the range), instead of "
+                 "i.i.d.; faces, headings and reading errors stay as drawn, and every other set of pairs "
+                 "(selection, report, test, judging) stays i.i.d.", boolean, neutral=False),
     _added_later("race_pairs", (0, 0, 0, 0, 15, 15),
                  "with fixed noise, racing: a new behaviour is scored first on this many of the training pairs, and "
                  "on the rest only if its mean there plus two standard errors reaches the elite's worst fitness; a "
@@ -270,6 +275,7 @@ class GAParams:
     training_noise: Literal["fixed", "resample"] = _field("training_noise")
     resample_interval: int = _field("resample_interval")
     fitness_memory: bool = _field("fitness_memory")
+    training_strata: bool = _field("training_strata")
     race_pairs: int = _field("race_pairs")
     replace_weight: float = _field("replace_weight")
     operand_weight: float = _field("operand_weight")

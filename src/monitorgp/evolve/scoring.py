@@ -37,6 +37,7 @@ from ..sim import (
     Trials,
     closeness,
     evaluate,
+    stratified,
     trial_fitness,
 )
 from .archive import behaviour_cells
@@ -56,12 +57,16 @@ TRIAL_SETS_KEPT = 16
 _trial_sets: OrderedDict[tuple, Trials] = OrderedDict()
 
 
-def _training_set(condition: Condition, seed: int, pairs: int, sim: SimParams, noise_stream: int | None) -> Trials:
-    """``condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream)``, drawn once per process."""
-    key = (condition, seed, pairs, sim, noise_stream)
+def _training_set(condition: Condition, seed: int, pairs: int, sim: SimParams, noise_stream: int | None,
+                  strata: tuple[int, ...] = ()) -> Trials:
+    """``condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream)``, its starts spread over
+    ``strata`` if any are given (sim.stratified), drawn once per process."""
+    key = (condition, seed, pairs, sim, noise_stream, strata)
     found = _trial_sets.get(key)
     if found is None:
         found = condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream=noise_stream)
+        if strata:
+            found = stratified(found, condition.distance, strata, seed)
         _trial_sets[key] = found
         while len(_trial_sets) > TRIAL_SETS_KEPT:
             _trial_sets.popitem(last=False)
@@ -134,7 +139,8 @@ class Scorer:
     def fixed_trials(self) -> Trials:
         """The run's training pairs with its fixed noise (noise stream 0)."""
         if self._fixed is None:
-            self._fixed = _training_set(self.condition, self.seed, self.params.training_pairs, self.sim, None)
+            self._fixed = _training_set(self.condition, self.seed, self.params.training_pairs, self.sim, None,
+                                        self._strata())
         return self._fixed
 
     def training_trials(self, generation: int) -> Trials:
@@ -144,8 +150,16 @@ class Scorer:
         draw = generation - generation % self.params.resample_interval
         if self._drawn is None or self._drawn[0] != draw:
             self._drawn = (draw, _training_set(self.condition, self.seed, self.params.training_pairs, self.sim,
-                                               RESAMPLE_BASE + draw))
+                                               RESAMPLE_BASE + draw, self._strata()))
         return self._drawn[1]
+
+    def _strata(self) -> tuple[int, ...]:
+        """The groups the training starts are spread over (none: i.i.d.): the raced first pairs
+        and the rest, each covering the range, so that the first pairs a race scores do too."""
+        p = self.params
+        if not p.training_strata:
+            return ()
+        return (p.race_pairs, p.training_pairs - p.race_pairs) if p.racing else (p.training_pairs,)
 
     def race_trials(self) -> tuple[Trials, Trials]:
         """Racing's two parts of the fixed training trials: the first ``race_pairs``, the rest

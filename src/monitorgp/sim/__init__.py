@@ -59,6 +59,7 @@ from .world import (
     max_noise,
     noise_table,
     place_pairs,
+    stratified,
 )
 
 __all__ = [
@@ -87,6 +88,7 @@ __all__ = [
     "Observation",
     "Policy",
     "Pairs",
+    "stratified",
     "SimParams",
     "TrialTrace",
     "Trials",

@@ -32,6 +32,7 @@ from .params import DEFAULT_PARAMS, SimParams
 # Domains keep the pair and noise draws of one seed independent of each other.
 _PAIRS_DOMAIN = 1
 _NOISE_DOMAIN = 2
+_STRATA_DOMAIN = 3
 
 #: Stream numbers: training pairs of a run, and test pairs of a condition. (Stream 2 is the
 #: yardsticks' simulated pairs.) Judging pairs: many fresh pairs of a condition on which the
@@ -311,6 +312,36 @@ def make_trials(
     source = NoiseSource(int(seed), stream if noise_stream is None else noise_stream, first, params.step_budget)
     normals = noise_table(seed, count, params.step_budget, source.noise_stream, first, NOISE_WIDTH)
     return Trials(pairs=pairs, noise=float(noise), normals=normals, source=source)
+
+
+def stratified(trials: Trials, distance: tuple[float, float], groups: tuple[int, ...], seed: int) -> Trials:
+    """The same trials with their start distances spread over strata (faces, headings, goals and
+    reading errors unchanged).
+
+    The pairs are taken in consecutive groups of the sizes given (their sum the number of
+    trials); in a group of n, pair i's uniform draw u in [0, 1) becomes (π(i) + u) / n for a
+    permutation π drawn from ``seed``, so each group holds one start in each n-th of the range. A
+    few i.i.d. starts leave parts of a range empty by chance (with 120 in 2–10, none below 2.1 about
+    one time in five), and a program can then fit the gap; in strata it cannot.
+    """
+    lo, hi = _check_distance_range(distance)
+    if sum(groups) != len(trials) or min(groups, default=1) < 1:
+        raise ValueError(f"strata of {groups} pairs do not cut {len(trials)} trials")
+    p = trials.pairs
+    if hi == lo:
+        return trials
+    u = (p.start_distance - lo) / (hi - lo)
+    order = np.random.default_rng(np.random.SeedSequence([int(seed), _STRATA_DOMAIN]))
+    spread = np.empty(len(u))
+    at = 0
+    for n in groups:
+        spread[at:at + n] = lo + (hi - lo) * (order.permutation(n) + u[at:at + n]) / n
+        at += n
+    face = ((p.goal_direction - 4) % 8) // 2
+    normal_x, normal_y = HEADING_DX[2 * face], HEADING_DY[2 * face]
+    pairs = Pairs(start_x=p.goal_x + normal_x * spread, start_y=p.goal_y + normal_y * spread, goal_x=p.goal_x,
+                  goal_y=p.goal_y, heading=p.heading, goal_direction=p.goal_direction, start_distance=spread)
+    return Trials(pairs=pairs, noise=trials.noise, normals=trials.normals, source=trials.source)
 
 
 def place_pairs(
