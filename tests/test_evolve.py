@@ -1186,3 +1186,44 @@ def test_racing_scores_a_clear_loser_on_the_first_pairs_only_and_the_rest_on_eve
     # On all the training pairs, or under resampled noise, racing does nothing.
     assert not replace(params, race_pairs=24).racing and not replace(params, training_noise="resample").racing
     assert evolve(CONDITION, 11, replace(params, race_pairs=24)).state.trials == plain.state.trials
+    assert replace(params, training_noise="resample", race_resampled=True).racing
+
+
+def test_racing_under_resampled_noise_cuts_at_the_survivors_score_on_each_draw():
+    params = replace(CALIBRATED, population=60, max_generations=12, training_pairs=24, race_pairs=8,
+                     training_noise="resample", resample_interval=3, race_resampled=True, archive_share=0.0)
+    scorer = Scorer(CONDITION, 11, params)
+    # the race's parts are the current draw's pairs and readings
+    for generation in (0, 4):
+        whole = scorer.training_trials(generation)
+        head, tail = scorer.race_trials(generation)
+        assert np.array_equal(head.normals, whole.normals[:8]) and np.array_equal(tail.pairs.start_x,
+                                                                                  whole.pairs.start_x[8:])
+    assert not np.array_equal(scorer.race_trials(0)[0].normals, scorer.race_trials(4)[0].normals)
+    # on a fresh draw the survivors are scored on every pair, a clear loser only on the first
+    state = evolve(CONDITION, 11, params, max_new_generations=3).state  # generations 0-2: the next is fresh
+    from monitorgp.evolve.loop import breed
+
+    offspring = breed(params, scorer.sim.language, state, np.random.default_rng(0))
+    scored = scorer.offspring(state, offspring, 3)
+    kept = np.flatnonzero(~offspring.varied)
+    trials = scorer.training_trials(3)
+    full = scorer.training_fitness(offspring.commands[kept], offspring.pointers[kept], trials)
+    assert np.allclose(scored.fitness[kept], full)
+    cutoff = np.sort(full)[-params.elite_count]
+    head = scorer.trial_rewards(scorer._evaluate(offspring.commands, offspring.pointers, scorer.race_trials(3)[0],
+                                                 scorer.training_sim))
+    reach = head.mean(axis=1) + 2.0 * head.std(axis=1, ddof=1) / np.sqrt(head.shape[1])
+    whole = scorer.training_fitness(offspring.commands, offspring.pointers, trials)
+    stopped = ~np.isclose(scored.fitness, whole)
+    assert not stopped[kept].any() and stopped.any()
+    assert np.allclose(scored.fitness[stopped], head.mean(axis=1)[stopped])  # a loser keeps its first pairs' mean
+    assert (reach[stopped] < cutoff).all()  # and could not reach the survivors' elite on this draw
+    # deterministic across threads and a resume; cheaper than without racing
+    result = evolve(CONDITION, 11, params, threads=1)
+    piece = evolve(CONDITION, 11, params, max_new_generations=5, threads=2)
+    rest = evolve(CONDITION, 11, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=1)
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
+    assert (rest.best_genome, rest.state.trials) == (result.best_genome, result.state.trials)
+    plain = evolve(CONDITION, 11, replace(params, race_resampled=False))
+    assert plain.state.trials > result.state.trials

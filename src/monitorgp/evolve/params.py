@@ -167,6 +167,10 @@ TABLE: tuple[Parameter, ...] = (
                  "clear loser keeps its mean on the first pairs (0, at least the training pairs, or resampled "
                  "noise: every new behaviour on every pair)", lambda v: None if v != 1 and v >= 0 else
                  "0 or at least 2", neutral=0),
+    _added_later("race_resampled", (False, False, False, False, False, False),
+                 "with resampled noise, race too: on each fresh draw the survivors are scored on every pair first "
+                 "and the elite's worst of them there is the cut the new behaviours are raced against (within a "
+                 "draw, as with fixed noise); false: racing only with fixed noise", boolean, neutral=False),
     Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
               stored=1.0),
     Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
@@ -277,6 +281,7 @@ class GAParams:
     fitness_memory: bool = _field("fitness_memory")
     training_strata: bool = _field("training_strata")
     race_pairs: int = _field("race_pairs")
+    race_resampled: bool = _field("race_resampled")
     replace_weight: float = _field("replace_weight")
     operand_weight: float = _field("operand_weight")
     pointer_weight: float = _field("pointer_weight")
@@ -354,7 +359,7 @@ class GAParams:
     @property
     def racing(self) -> bool:
         """Whether new behaviours are raced: only under fixed noise, and on fewer pairs than all."""
-        return 2 <= self.race_pairs < self.training_pairs and self.training_noise == "fixed"
+        return 2 <= self.race_pairs < self.training_pairs and (self.training_noise == "fixed" or self.race_resampled)
 
     @property
     def elite_count(self) -> int:

@@ -129,7 +129,7 @@ class Scorer:
     commands: int = 0  # commands those trials executed (the model's count, whatever the evaluator skips)
     _fixed: Trials | None = field(default=None, repr=False)
     _drawn: tuple[int, Trials] | None = field(default=None, repr=False)  # (draw, its trials): resampled noise
-    _race: tuple[Trials, Trials] | None = field(default=None, repr=False)  # racing: the first pairs, the rest
+    _race: tuple[Trials, Trials, Trials] | None = field(default=None, repr=False)  # racing: the trials, their first pairs, the rest
     # (generation, behaviour keys of its population): carried from one generation to the next, so
     # only the varied genomes' keys are computed; rebuilt from the state after a resume.
     _keys: tuple[int, list[bytes]] | None = field(default=None, repr=False)
@@ -161,13 +161,14 @@ class Scorer:
             return ()
         return (p.race_pairs, p.training_pairs - p.race_pairs) if p.racing else (p.training_pairs,)
 
-    def race_trials(self) -> tuple[Trials, Trials]:
-        """Racing's two parts of the fixed training trials: the first ``race_pairs``, the rest
-        (views of :meth:`fixed_trials`)."""
-        if self._race is None:
-            first, fixed = self.params.race_pairs, self.fixed_trials()
-            self._race = (fixed.rows(0, first), fixed.rows(first, len(fixed)))
-        return self._race
+    def race_trials(self, generation: int = 0) -> tuple[Trials, Trials]:
+        """Racing's two parts of generation ``generation``'s training trials: the first
+        ``race_pairs``, the rest (views of :meth:`training_trials`)."""
+        whole = self.training_trials(generation)
+        if self._race is None or self._race[0] is not whole:
+            first = self.params.race_pairs
+            self._race = (whole, whole.rows(0, first), whole.rows(first, len(whole)))
+        return self._race[1], self._race[2]
 
     def fresh_noise(self, generation: int) -> bool:
         """Whether generation ``generation`` is scored on other noise than the one before it."""
@@ -255,12 +256,13 @@ class Scorer:
         result = self._evaluate(commands, pointers, self.training_trials(generation), self.training_sim)
         return _scored(self.reward(result), result.measures)
 
-    def raced(self, commands: np.ndarray, pointers: np.ndarray, cutoff: float) -> Scored:
-        """New behaviours scored by racing (``race_pairs``): all on the first pairs, and on the rest
-        only those whose mean there plus two standard errors reaches ``cutoff``, the elite's worst
-        fitness. A genome that goes on is scored on every training pair, as without racing; a clear
-        loser keeps its mean on the first pairs, which is enough for the tournaments it loses."""
-        head, tail = self.race_trials()
+    def raced(self, commands: np.ndarray, pointers: np.ndarray, cutoff: float, generation: int = 0) -> Scored:
+        """New behaviours scored by racing (``race_pairs``) on generation ``generation``'s trials:
+        all on the first pairs, and on the rest only those whose mean there plus two standard errors
+        reaches ``cutoff``, the elite's worst fitness. A genome that goes on is scored on every
+        training pair, as without racing; a clear loser keeps its mean on the first pairs, which is
+        enough for the tournaments it loses."""
+        head, tail = self.race_trials(generation)
         first = self._evaluate(commands, pointers, head, self.training_sim)
         rewards = self.trial_rewards(first)
         mean = rewards.mean(axis=1)
@@ -288,7 +290,10 @@ class Scorer:
             # meets the same trials, so each behaviour is still evaluated once.
             keys = self.keys_of(offspring.commands, offspring.pointers)
             self._keys = (generation, keys)
-            scored = self._distinct(offspring.commands, offspring.pointers, keys, generation)
+            if self.params.racing:
+                scored = self._raced_afresh(offspring, keys, generation)
+            else:
+                scored = self._distinct(offspring.commands, offspring.pointers, keys, generation)
             return self._remembered(parents, offspring, scored) if self.params.fitness_memory else scored
         last = Scored(parents.fitness, parents.reading_driven, parents.cells, _draws(parents))
         scored = last.rows(offspring.sources)
@@ -313,13 +318,40 @@ class Scorer:
         for values, before in zip(scored, last, strict=True):
             values[copies] = before[originals]
         if first:
-            computed = (self.raced(offspring.commands[first], offspring.pointers[first], self._elite_cutoff(parents))
+            computed = (self.raced(offspring.commands[first], offspring.pointers[first], self._elite_cutoff(parents),
+                                   generation)
                         if self.params.racing else
                         self.population(offspring.commands[first], offspring.pointers[first], generation))
             for values, new in zip(scored, computed, strict=True):
                 values[targets] = new[slots]
         self._keys = (generation, keys)
         return scored
+
+    def _raced_afresh(self, offspring: Offspring, keys: list[bytes], generation: int) -> Scored:
+        """A generation on a fresh draw of noise, raced: the survivors (the genomes copied
+        unvaried, the elite among them) are scored on the whole draw first, and the elite's worst
+        fitness among them there is the cut the new behaviours are raced against, on the same draw.
+        A new genome that behaves as a survivor takes its score."""
+        commands, pointers = offspring.commands, offspring.pointers
+        kept = np.flatnonzero(~offspring.varied)
+        order: dict[bytes, int] = {}  # behaviour -> the first genome of it (survivors first)
+        for i in [*kept.tolist(), *np.flatnonzero(offspring.varied).tolist()]:
+            order.setdefault(keys[i], i)
+        survivors = sorted({order[keys[i]] for i in kept.tolist()})
+        newcomers = sorted(set(order.values()) - set(survivors))
+        first = survivors + newcomers
+        parts = []
+        if survivors:
+            parts.append(self.population(commands[survivors], pointers[survivors], generation))
+            best = np.sort(parts[0].fitness)
+            cutoff = float(best[-min(len(best), max(1, self.params.elite_count))])
+        else:
+            cutoff = -np.inf
+        if newcomers:
+            parts.append(self.raced(commands[newcomers], pointers[newcomers], cutoff, generation))
+        computed = Scored(*(np.concatenate(column) for column in zip(*parts, strict=True)))
+        slot = {keys[i]: k for k, i in enumerate(first)}
+        return computed.rows(np.array([slot[key] for key in keys]))
 
     def _elite_cutoff(self, parents: GAState) -> float:
         """The worst fitness in the last generation's elite: what a new genome must reach to matter."""
