@@ -1,4 +1,4 @@
-"""The strategy atlas (issue 16): which strategy is best where, where evolution finds it, and how
+"""The strategy atlas: which strategy is best where, where evolution finds it, and how
 each cell's winner transfers to the other cells.
 
 ``design`` says what an atlas is made of; ``compute`` fills a results store with it, resumably,

@@ -9,7 +9,7 @@ by a test).
 
 The default is *raced-dup*: *calibrated* (chosen by experiment, docs/calibration.md, because with
 the paper's settings evolution does not find proportional reduction) with racing over the training
-pairs (a third of the trials, issue 26), a fitness reported on pairs the search never saw, and a
+pairs (a third of the trials), a fitness reported on pairs the search never saw, and a
 mutation that duplicates a command (a blind approach grows a step at a time).
 """
 
@@ -34,14 +34,14 @@ MAX_POPULATION = 100_000
 SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup")
 SETTING_MEANINGS = {
     "paper-literal": "the paper's GA exactly (SPEC §6)",
-    "calibrated-v1": "the calibrated settings before issue 15's search work",
-    "calibrated": "calibrated by experiment (docs/calibration.md); the default until issue 26",
+    "calibrated-v1": "calibrated on 60 training pairs, without the shaped tail or the behaviour archive",
+    "calibrated": "calibrated by experiment (docs/calibration.md): 120 fixed training pairs, a shaped tail, a reading niche and a behaviour archive",
     "resampled": "calibrated with training noise drawn afresh every 10 generations and the final pick "
                  "made on unseen pairs",
     "raced": "calibrated with racing over the training pairs and a reported fitness on unseen pairs, as good "
-             "at a third of the trials (docs/calibration.md, issue 26); the default until duplication",
+             "at a third of the trials (docs/calibration.md)",
     "raced-dup": "the default: raced with a mutation that duplicates a command, which finds the blind-then-reading "
-                 "approaches raced missed (docs/calibration.md, issue 26)",
+                 "approaches raced missed (docs/calibration.md)",
 }
 DEFAULT_SETTING = "raced-dup"
 

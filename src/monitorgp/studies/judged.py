@@ -1,4 +1,4 @@
-"""The criterion, judged: each cell's runs against the best program known for the cell (issue 26).
+"""The criterion, judged: each cell's runs against the best program known for the cell.
 
 A share of the *best tuned baseline's* margin (studies.margin) is a weak yardstick where evolved
 programs beat every tuned family, and a share counted on 30 test pairs cannot tell a program at
