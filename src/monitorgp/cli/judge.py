@@ -1,4 +1,4 @@
-"""The judge command: an experiment's runs against the best program known for each cell (issue 26)."""
+"""The judge command: an experiment's runs against the best program known for each cell."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Does evolution reach the best known strategy? Shares of each cell's margin (issue 15).
+"""Does evolution reach the best known strategy? Shares of each cell's margin.
 
 A cell's *margin* is what can be gained over doing nothing by the best known strategy: the test
 fitness of its best tuned baseline (the family chosen by training fitness, docs/yardsticks.md)
