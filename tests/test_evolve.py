@@ -1227,3 +1227,62 @@ def test_racing_under_resampled_noise_cuts_at_the_survivors_score_on_each_draw()
     assert (rest.best_genome, rest.state.trials) == (result.best_genome, result.state.trials)
     plain = evolve(CONDITION, 11, replace(params, race_resampled=False))
     assert plain.state.trials > result.state.trials
+
+
+def test_race_parts_double_from_the_first_pairs_to_all_of_them():
+    params = replace(CALIBRATED, training_pairs=120, race_pairs=15)
+    assert params.race_parts == (15, 105)
+    assert replace(params, race_doubling=True).race_parts == (15, 15, 30, 60)
+    assert replace(params, race_doubling=True, training_pairs=100).race_parts == (15, 15, 30, 40)
+    assert replace(params, race_doubling=True, training_pairs=31).race_parts == (15, 15, 1)
+    assert replace(params, race_pairs=0, race_doubling=True).race_parts == (120,)  # no racing: one part
+    for pairs in range(17, 300, 7):
+        parts = replace(params, race_doubling=True, training_pairs=pairs).race_parts
+        assert sum(parts) == pairs and min(parts) >= 1 and parts[0] == 15
+
+
+def test_a_doubling_race_stops_a_genome_where_it_falls_short_and_scores_the_rest_on_every_pair():
+    params = replace(CALIBRATED, population=60, max_generations=12, training_pairs=40, race_pairs=5,
+                     race_doubling=True, final_selection_pairs=0, training_strata=True)
+    scorer = Scorer(CONDITION, 11, params)
+    parts = scorer.race_trials()
+    assert [len(t) for t in parts] == [5, 5, 10, 20]
+    fixed = scorer.fixed_trials()
+    assert np.array_equal(np.concatenate([t.normals for t in parts]), fixed.normals)
+    # with strata, each part covers the range: one start in each n-th of it
+    lo, hi = CONDITION.distance
+    for t in parts:
+        cells = np.floor((t.pairs.start_distance - lo) / (hi - lo) * len(t)).astype(int)
+        assert sorted(cells.tolist()) == list(range(len(t)))
+    from monitorgp.evolve.loop import breed
+
+    state, _ = initial_state(scorer)
+    offspring = breed(params, scorer.sim.language, state, np.random.default_rng(3))
+    commands, pointers = offspring.commands, offspring.pointers
+    cutoff = float(np.sort(state.fitness)[-params.elite_count])
+    mark = scorer.mark()
+    raced = scorer.raced(commands, pointers, cutoff)
+    _, simulated, _ = scorer.since(mark)
+    rewards = np.concatenate([scorer.trial_rewards(scorer._evaluate(commands, pointers, t, scorer.training_sim))
+                              for t in parts], axis=1)
+    bounds = np.cumsum([len(t) for t in parts])
+    # what each genome should have met: the race replayed from the whole table of rewards
+    expected, met = np.empty(len(commands)), np.empty(len(commands), dtype=int)
+    for i, row in enumerate(rewards):
+        for k, n in enumerate(bounds):
+            mean = row[:n].mean()
+            if k == len(bounds) - 1 or mean + 2.0 * row[:n].std(ddof=1) / np.sqrt(n) < cutoff:
+                expected[i], met[i] = mean, n
+                break
+    assert np.allclose(raced.fitness, expected, rtol=0, atol=1e-9)
+    assert simulated == met.sum()
+    assert len(set(met.tolist())) >= 3  # genomes stopped at different parts, and some went all the way
+    assert (met == len(fixed)).any() and (met == len(parts[0])).any()
+    # deterministic across threads and a resume; cheaper than one race to all the pairs
+    result = evolve(CONDITION, 11, params, threads=1)
+    piece = evolve(CONDITION, 11, params, max_new_generations=5, threads=2)
+    rest = evolve(CONDITION, 11, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=1)
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
+    assert (rest.best_genome, rest.state.trials) == (result.best_genome, result.state.trials)
+    once = evolve(CONDITION, 11, replace(params, race_doubling=False))
+    assert once.state.trials > result.state.trials

@@ -158,7 +158,7 @@ TABLE: tuple[Parameter, ...] = (
                  boolean, neutral=False),
     _added_later("training_strata", (False, False, False, False, False, False),
                  "whether the training starts are spread over strata of the distance range, one start in each "
-                 "n-th of it (with racing, the raced first pairs and the rest each cover the range), instead of "
+                 "n-th of it (with racing, each of the raced parts covers the range), instead of "
                  "i.i.d.; faces, headings and reading errors stay as drawn, and every other set of pairs "
                  "(selection, report, test, judging) stays i.i.d.", boolean, neutral=False),
     _added_later("race_pairs", (0, 0, 0, 0, 15, 15),
@@ -171,6 +171,11 @@ TABLE: tuple[Parameter, ...] = (
                  "with resampled noise, race too: on each fresh draw the survivors are scored on every pair first "
                  "and the elite's worst of them there is the cut the new behaviours are raced against (within a "
                  "draw, as with fixed noise); false: racing only with fixed noise", boolean, neutral=False),
+    _added_later("race_doubling", (False, False, False, False, False, False),
+                 "racing in doubling parts: a genome that passes the first race_pairs is scored on as many pairs "
+                 "again and raced again after each doubling (15, 30, 60, … then the rest), so that one only "
+                 "a little short of the cut stops halfway; false: after the first pairs, on all the rest",
+                 boolean, neutral=False),
     Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
               stored=1.0),
     Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
@@ -282,6 +287,7 @@ class GAParams:
     training_strata: bool = _field("training_strata")
     race_pairs: int = _field("race_pairs")
     race_resampled: bool = _field("race_resampled")
+    race_doubling: bool = _field("race_doubling")
     replace_weight: float = _field("replace_weight")
     operand_weight: float = _field("operand_weight")
     pointer_weight: float = _field("pointer_weight")
@@ -360,6 +366,18 @@ class GAParams:
     def racing(self) -> bool:
         """Whether new behaviours are raced: only under fixed noise, and on fewer pairs than all."""
         return 2 <= self.race_pairs < self.training_pairs and (self.training_noise == "fixed" or self.race_resampled)
+
+    @property
+    def race_parts(self) -> tuple[int, ...]:
+        """The sizes of the consecutive parts of the training pairs a race scores, in order (one
+        part, all of them, without racing)."""
+        if not self.racing:
+            return (self.training_pairs,)
+        parts = [self.race_pairs]
+        if self.race_doubling:
+            while 2 * sum(parts) < self.training_pairs:
+                parts.append(sum(parts))
+        return (*parts, self.training_pairs - sum(parts))
 
     @property
     def elite_count(self) -> int:

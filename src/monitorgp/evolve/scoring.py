@@ -129,7 +129,7 @@ class Scorer:
     commands: int = 0  # commands those trials executed (the model's count, whatever the evaluator skips)
     _fixed: Trials | None = field(default=None, repr=False)
     _drawn: tuple[int, Trials] | None = field(default=None, repr=False)  # (draw, its trials): resampled noise
-    _race: tuple[Trials, Trials, Trials] | None = field(default=None, repr=False)  # racing: the trials, their first pairs, the rest
+    _race: tuple[Trials, tuple[Trials, ...]] | None = field(default=None, repr=False)  # racing: the trials, their parts
     # (generation, behaviour keys of its population): carried from one generation to the next, so
     # only the varied genomes' keys are computed; rebuilt from the state after a resume.
     _keys: tuple[int, list[bytes]] | None = field(default=None, repr=False)
@@ -154,21 +154,21 @@ class Scorer:
         return self._drawn[1]
 
     def _strata(self) -> tuple[int, ...]:
-        """The groups the training starts are spread over (none: i.i.d.): the raced first pairs
-        and the rest, each covering the range, so that the first pairs a race scores do too."""
+        """The groups the training starts are spread over (none: i.i.d.): with racing, each part a
+        race scores, so that the first pairs cover the range as the whole does."""
         p = self.params
         if not p.training_strata:
             return ()
-        return (p.race_pairs, p.training_pairs - p.race_pairs) if p.racing else (p.training_pairs,)
+        return p.race_parts
 
-    def race_trials(self, generation: int = 0) -> tuple[Trials, Trials]:
-        """Racing's two parts of generation ``generation``'s training trials: the first
-        ``race_pairs``, the rest (views of :meth:`training_trials`)."""
+    def race_trials(self, generation: int = 0) -> tuple[Trials, ...]:
+        """Racing's parts of generation ``generation``'s training trials, consecutive, of the sizes
+        GAParams.race_parts gives (views of :meth:`training_trials`)."""
         whole = self.training_trials(generation)
         if self._race is None or self._race[0] is not whole:
-            first = self.params.race_pairs
-            self._race = (whole, whole.rows(0, first), whole.rows(first, len(whole)))
-        return self._race[1], self._race[2]
+            bounds = np.cumsum((0, *self.params.race_parts)).tolist()
+            self._race = (whole, tuple(whole.rows(a, b) for a, b in zip(bounds, bounds[1:])))
+        return self._race[1]
 
     def fresh_noise(self, generation: int) -> bool:
         """Whether generation ``generation`` is scored on other noise than the one before it."""
@@ -257,24 +257,35 @@ class Scorer:
         return _scored(self.reward(result), result.measures)
 
     def raced(self, commands: np.ndarray, pointers: np.ndarray, cutoff: float, generation: int = 0) -> Scored:
-        """New behaviours scored by racing (``race_pairs``) on generation ``generation``'s trials:
-        all on the first pairs, and on the rest only those whose mean there plus two standard errors
-        reaches ``cutoff``, the elite's worst fitness. A genome that goes on is scored on every
-        training pair, as without racing; a clear loser keeps its mean on the first pairs, which is
-        enough for the tournaments it loses."""
-        head, tail = self.race_trials(generation)
-        first = self._evaluate(commands, pointers, head, self.training_sim)
-        rewards = self.trial_rewards(first)
-        mean = rewards.mean(axis=1)
-        error = rewards.std(axis=1, ddof=1) / np.sqrt(len(head))
-        scored = _scored(mean, first.measures)
-        go_on = np.flatnonzero(mean + 2.0 * error >= cutoff)
-        if go_on.size:
-            rest = self._evaluate(commands[go_on], pointers[go_on], tail, self.training_sim)
-            whole = _scored(np.concatenate([rewards[go_on], self.trial_rewards(rest)], axis=1).mean(axis=1),
-                            np.concatenate([first.measures[go_on], rest.measures], axis=1))
-            for values, new in zip(scored, whole, strict=True):
-                values[go_on] = new
+        """New behaviours scored by racing on generation ``generation``'s trials: all on the first
+        ``race_pairs``, and on the next part (the rest, or with ``race_doubling`` as many again)
+        only those whose mean so far plus two standard errors reaches ``cutoff``, the elite's worst
+        fitness, and so on to the last part. A genome that goes all the way is scored on every
+        training pair, as without racing; one that drops out keeps its mean on the pairs it met,
+        which is enough for the tournaments it loses."""
+        parts = self.race_trials(generation)
+        alive = np.arange(len(commands))
+        scored: Scored | None = None
+        for k, part in enumerate(parts):
+            result = self._evaluate(commands[alive], pointers[alive], part, self.training_sim)
+            if k == 0:
+                rewards, measures = self.trial_rewards(result), result.measures
+            else:
+                rewards = np.concatenate([rewards[go_on], self.trial_rewards(result)], axis=1)
+                measures = np.concatenate([measures[go_on], result.measures], axis=1)
+            mean = rewards.mean(axis=1)
+            if scored is None:
+                scored = _scored(mean, measures)
+            else:
+                for values, new in zip(scored, _scored(mean, measures), strict=True):
+                    values[alive] = new
+            if k == len(parts) - 1:
+                break
+            error = rewards.std(axis=1, ddof=1) / np.sqrt(rewards.shape[1])
+            go_on = np.flatnonzero(mean + 2.0 * error >= cutoff)
+            if not go_on.size:
+                break
+            alive = alive[go_on]
         return scored
 
     def offspring(self, parents: GAState, offspring: Offspring, generation: int) -> Scored:
