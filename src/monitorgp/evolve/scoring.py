@@ -167,7 +167,7 @@ class Scorer:
         whole = self.training_trials(generation)
         if self._race is None or self._race[0] is not whole:
             bounds = np.cumsum((0, *self.params.race_parts)).tolist()
-            self._race = (whole, tuple(whole.rows(a, b) for a, b in zip(bounds, bounds[1:])))
+            self._race = (whole, tuple(whole.rows(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)))
         return self._race[1]
 
     def fresh_noise(self, generation: int) -> bool:
@@ -264,7 +264,7 @@ class Scorer:
         training pair, as without racing; one that drops out keeps its mean on the pairs it met,
         which is enough for the tournaments it loses."""
         parts = self.race_trials(generation)
-        alive = np.arange(len(commands))
+        alive = go_on = np.arange(len(commands))
         scored: Scored | None = None
         for k, part in enumerate(parts):
             result = self._evaluate(commands[alive], pointers[alive], part, self.training_sim)
