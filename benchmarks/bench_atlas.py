@@ -1,7 +1,7 @@
 """Wall time of `monitorgp atlas --quick` (or the full atlas) from an empty store, as a user runs it.
 
 The command runs in a fresh temporary directory (a new results.db, nothing cached) with the given
-workers; the figure printed is its wall time, with the issue's target (two minutes for --quick on
+workers; the figure printed is its wall time, with a target (two minutes for --quick on
 two cores) beside it as a ratio.
 
     python benchmarks/bench_atlas.py [--workers 2] [--full]

@@ -2,7 +2,7 @@
 
 Runs the calibrated GA on a few cells twice — keyed by what a program can run (the default:
 dead handlers, unused operands and out-of-range values do not count) and keyed by the raw genome
-bytes (the cache before issue 14) — and prints, per run, the genomes evaluated per generation
+bytes (the cache before the behaviour keys) — and prints, per run, the genomes evaluated per generation
 with each key, the share saved, the wall time of each, and that both runs end identically.
 
     python benchmarks/bench_cache.py [--generations 200] [--population 800]

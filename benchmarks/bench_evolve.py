@@ -1,6 +1,6 @@
 """Speed of the genetic algorithm on one core, at the paper's size (population 800, 15 pairs).
 
-The paper-literal GA is timed (as the issue specifies its size); the calibrated default (60
+The paper-literal GA is timed (at the paper's size); the calibrated default (60
 training pairs, patience 300) is timed once more at the end.
 
 Prints JSON with:

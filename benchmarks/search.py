@@ -1,4 +1,4 @@
-"""Does a search setting reach the best known strategy? Shares of each cell's margin (issues 15, 26).
+"""Does a search setting reach the best known strategy? Shares of each cell's margin.
 
 Runs a grid (the paper's by default, or any noise levels and distance ranges: the settings must
 work outside the paper's cells too) with the given GA overrides into a resumable store, computes
@@ -6,9 +6,9 @@ the cells' yardsticks beside the runs (cached in the store per condition and mod
 one JSON object:
 
 * "cells" and "verdict": per cell the best run's and the median run's share of the margin (best
-  tuned baseline − doing nothing) on the test pairs, and how many cells meet issue 15's criterion
+  tuned baseline − doing nothing) on the test pairs, and how many cells meet the test-pair criterion
   (monitorgp.studies.margin);
-* "judged" and "judged_cells": the criterion of issue 26, every program judged on 5000 fresh pairs
+* "judged" and "judged_cells": the judged criterion, every program judged on 5000 fresh pairs
   against the best program known for the cell — its tuned baselines and every run stored in the
   same store for the same condition, under any setting (so run several settings into one store
   to compare them) — with standard errors, the honesty of the picking fitness and the trials

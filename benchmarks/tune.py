@@ -1,4 +1,4 @@
-"""Search GA settings with Optuna instead of hand-made sweeps (issue 15).
+"""Search GA settings with Optuna instead of hand-made sweeps.
 
 Each trial is one GA setting, drawn by Optuna's TPE sampler from a few search levers (SPACE).
 It runs on a grid of cells — by default six cells *outside* the paper's grid, so that the search

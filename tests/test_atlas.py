@@ -1,4 +1,4 @@
-"""The strategy atlas (issue 16): computed resumably into a store, read back as maps, rules and a
+"""The strategy atlas: computed resumably into a store, read back as maps, rules and a
 transfer matrix."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from monitorgp.yardsticks import study as yardstick_study
 from tiny_atlas import SOURCE, source_experiment
 
 
-def test_the_full_atlas_meets_the_issue_s_grid():
+def test_the_full_atlas_has_its_design_s_grid():
     assert len(FULL.noise_levels) >= 11 and FULL.noise_levels[0] == 0.0 and FULL.noise_levels[-1] == 5.0
     assert len(FULL.distance_ranges) >= 10 and FULL.distance_ranges[0][0] == 1.0 and FULL.distance_ranges[-1][1] == 20.0
     assert {2.0, 10.0, 20.0} <= set(FULL.monitor_costs)

@@ -4,7 +4,7 @@ Every numeric option and file argument of every command goes through one of the 
 (checked by introspecting the commands, so a new option cannot bypass it). Then hypothesis draws
 command lines for every command — numbers of any size and sign, nan and inf, empty and binary
 files, FIFOs, devices, directories, paths that cannot exist — and each must end with status 0 or 2,
-a refusal in exactly one line, no traceback, and the store it was given unchanged (issue 28).
+a refusal in exactly one line, no traceback, and the store it was given unchanged.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The CLI's modules depend only downward: __init__ → commands → study → store → common → inputs.
 
 A command module (one that registers commands) never imports another one, even inside a function,
-so shared helpers have one home and no import circle can form again (issue 16).
+so shared helpers have one home and no import circle can form again.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Faults of a cluster (issue 28): a worker killed mid-run, a scheduler lost mid-experiment.
+"""Faults of a cluster: a worker killed mid-run, a scheduler lost mid-experiment.
 
 Both on a real local Dask cluster. A lost worker is the scheduler's business: its tasks run again
 elsewhere (they are pure) and a nanny starts a new worker, so the experiment ends bit-identical to

@@ -1,4 +1,4 @@
-"""The judged criterion (issue 26): a tiny stored study's runs against the best program known for
+"""The judged criterion: a tiny stored study's runs against the best program known for
 each cell, on fresh judging pairs; and the `monitorgp judge` command."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Shares of the margin (issue 15): what the success criterion reads, and its standard error."""
+"""Shares of the margin: what the success criterion reads, and its standard error."""
 
 from __future__ import annotations
 

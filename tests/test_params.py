@@ -135,7 +135,7 @@ def test_a_checkpoint_of_a_removed_lever_is_read_only_at_its_neutral_value():
                                                                             training_pairs=5)))
     data = state.to_bytes()
     _, header = _header(data)
-    header["scalars"]["shaping_ended"] = False  # as checkpoints were written before issue 25
+    header["scalars"]["shaping_ended"] = False  # as older checkpoints were written
     old = GAState.from_bytes(_with_header(data, header))
     assert np.array_equal(old.fitness, state.fitness) and old.generation == state.generation
     header["scalars"]["shaping_ended"] = True  # a run whose shaping ended: a removed lever was used

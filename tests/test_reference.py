@@ -1,4 +1,4 @@
-"""Results stored before the evaluator was made faster (issue 14) are reproduced bit for bit.
+"""Results stored before the evaluator was made faster are reproduced bit for bit.
 
 ``tests/data/reference_results.json`` was written by the code of the commit before that work:
 five evolutionary runs (best program, training and test fitness, generations, evaluations) and
@@ -39,7 +39,7 @@ def test_a_stored_run_is_reproduced_exactly(run):
     assert result.best_fitness == run["train_fitness"]
     assert sum(t["fitness"] for t in tests) / len(tests) == run["test_fitness"]
     assert result.generations == run["generations"]
-    # The cache on what a program can run (issue 14) saves evaluations, never adds any.
+    # The cache on what a program can run saves evaluations, never adds any.
     assert int(result.logbook[-1].total_evaluations) <= run["evaluations"]
 
 

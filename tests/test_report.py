@@ -118,7 +118,7 @@ def report_dir(tmp_path_factory):
     done = subprocess.run(command("experiment", str(folder / "small.toml"), "--db", str(db), "--workers", "1", "--quiet"),
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
-    # A tiny strategy atlas in the same store: the report shows it (issue 16).
+    # A tiny strategy atlas in the same store: the report shows it.
     from monitorgp.atlas import run_atlas
     from monitorgp.experiment import Store, make_executor
     from tiny_atlas import tiny_design

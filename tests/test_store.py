@@ -102,7 +102,7 @@ def test_a_crashed_run_resumes_to_the_same_result(tmp_path):
 
 
 def test_a_run_killed_at_every_checkpoint_counts_field_by_field_as_an_uninterrupted_one(tmp_path):
-    """Issue 28: the default GA (racing, the archive, duplication, the final selection on unseen
+    """The default GA (racing, the archive, duplication, the final selection on unseen
     pairs and the reported fitness: every mechanism that counts evaluations and trials), killed
     after every checkpoint and once mid-chunk, and resumed each time from the store alone."""
     from monitorgp.evolve import DEFAULT_GA

@@ -2,7 +2,7 @@
 
     python tests/data/compare_stores.py BEFORE.db AFTER.db
 
-Used to show that a change alters no result (issue 25): every row of every table must be equal,
+Used to show that a change alters no result: every row of every table must be equal,
 except the columns that record when or how long (``created``, ``updated``, ``seconds``, and the
 ``seconds`` inside stored yardstick JSON). Exit status 0 when equal, 1 otherwise, with the
 first differences printed.

@@ -1,6 +1,6 @@
 """Writes tests/data/reference_results.json: run it with the code whose results are the reference.
 
-The file in the repository was written before the evaluator's speed work (issue 14); the test
+The file in the repository was written before the evaluator's speed work; the test
 ``tests/test_reference.py`` reproduces every number in it.
 
     python tests/data/make_reference.py
@@ -36,7 +36,7 @@ def digest(measures: np.ndarray) -> str:
 
 
 def main() -> None:
-    out = {"made_with": "the commit before the speed work of issue 14", "runs": [], "evaluations": []}
+    out = {"made_with": "the version before the evaluator's speed work", "runs": [], "evaluations": []}
     for model, settings, w, d, seed, overrides in RUNS:
         ga = replace(CALIBRATED if settings == "calibrated" else PAPER_LITERAL, **overrides)
         spec = RunSpec(Condition(w, d), seed, ga, MODELS[model], test_seed=seed + 100)

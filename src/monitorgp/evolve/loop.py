@@ -270,7 +270,7 @@ def final_selection(scorer: Scorer, state: GAState) -> GAState:
     run's result (with ``final_selection_archive``, the archive's members are candidates too). The
     score is the model's fitness, not the shaped training reward
     (``training_closeness_scale``): shaping helps the search find a way to the goal, but the
-    result is judged, as in the retest, by the fitness of SPEC §5. With ``final_selection_rounds``
+    result is judged, as in the retest, by the fitness of docs/spec.md §5. With ``final_selection_rounds``
     above 1 the choice is made by successive halving (:func:`successive_halving`).
     Deterministic; a state already selected is returned as it is.
     """

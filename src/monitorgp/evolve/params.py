@@ -33,7 +33,7 @@ MAX_POPULATION = 100_000
 #: The named settings, in the order of the table's columns.
 SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup")
 SETTING_MEANINGS = {
-    "paper-literal": "the paper's GA exactly (SPEC §6)",
+    "paper-literal": "the paper's GA exactly (docs/spec.md §6)",
     "calibrated-v1": "calibrated on 60 training pairs, without the shaped tail or the behaviour archive",
     "calibrated": "calibrated by experiment (docs/calibration.md): 120 fixed training pairs, a shaped tail, a reading niche and a behaviour archive",
     "resampled": "calibrated with training noise drawn afresh every 10 generations and the final pick "
@@ -124,7 +124,7 @@ TABLE: tuple[Parameter, ...] = (
     _added_later("reading_niche_fraction", (0.0, 0.05, 0.05, 0.05, 0.05, 0.05),
                  "besides the elite, this share of the population is the best of the genomes that move by a range "
                  "reading (inside a LOOP EVA 3 whose count came from a reading) on at least half the training "
-                 "trials, copied unchanged: coupling a reading to movement is the hard step (SPEC §9), and its "
+                 "trials, copied unchanged: coupling a reading to movement is the hard step (docs/spec.md §9), and its "
                  "first forms die out without a niche", within(0, 1, open_hi=True), neutral=0.0),
     Parameter("tournament_size", (2, 2, 2, 2, 2, 2), "tournament size, drawn with replacement, for the other parents",
               at_least(1), stored=2),

@@ -248,7 +248,7 @@ class Scorer:
         return self.reward(self._evaluate(commands, pointers, trials, self.training_sim))
 
     def model_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> np.ndarray:
-        """The model's own fitness (SPEC §5), as the retest judges: no shaping."""
+        """The model's own fitness (docs/spec.md §5), as the retest judges: no shaping."""
         return self._evaluate(commands, pointers, trials, self.sim).fitness
 
     def population(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> Scored:

@@ -64,7 +64,7 @@ ACTION_OPS = frozenset({Op.MOVE, Op.TURNLEFT, Op.TURNRIGHT, Op.SETCOURSEGOAL})
 
 @dataclass(frozen=True)
 class Language:
-    """Operand ranges of the language (SPEC defaults: LOOP 1..10, thresholds 0.0..10.0 by 0.1)."""
+    """Operand ranges of the language (docs/spec.md's defaults: LOOP 1..10, thresholds 0.0..10.0 by 0.1)."""
 
     loop_times_max: int = 10
     threshold_steps: int = 100  # thresholds are k * threshold_unit for k in 0..threshold_steps

@@ -1,4 +1,4 @@
-"""The paper's measures of a program's behaviour on a set of trials (SPEC §7).
+"""The paper's measures of a program's behaviour on a set of trials (docs/spec.md §7).
 
 These are first, simple definitions computed from per-trial results:
 

@@ -1,4 +1,4 @@
-"""The model's fitness rule (SPEC §5) in Python, beside the compiled kernel's.
+"""The model's fitness rule (docs/spec.md §5) in Python, beside the compiled kernel's.
 
     fitness = base_reward + closeness_reward · exp(−final distance / closeness_scale)
               − energy − hit_penalty · hits

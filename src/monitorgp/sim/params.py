@@ -31,7 +31,7 @@ class SimParams:
     move_cost: float = 0.5
     turn_cost: float = 0.5  # TURNLEFT / TURNRIGHT
     setcourse_cost: float = 0.5  # SETCOURSEGOAL
-    monitor_cost: float = 20.0  # MONITOR on any EVA (chosen: docs/model.md; SPEC's first value 10)
+    monitor_cost: float = 20.0  # MONITOR on any EVA (chosen: docs/model.md; docs/spec.md's first value 10)
     base_reward: float = 1000.0  # fitness = base + closeness·exp(−d/scale) − energy − hits·penalty
     closeness_reward: float = 500.0
     closeness_scale: float = 1.0
@@ -91,7 +91,7 @@ DEFAULT_PARAMS = SimParams()
 #: that studies made with it can be asked for by name should the default change again.
 SELECTED = SimParams(obstacle_size=10.0, goal_spread=0.5, monitor_cost=20.0)
 
-#: The model of the first reconstruction (SPEC §2 as first written): a 1 × 1 obstacle with the goal
+#: The model of the first reconstruction (docs/spec.md §2 as first written): a 1 × 1 obstacle with the goal
 #: in the middle of its face. Kept by name so that studies made with it can be rerun and resumed.
 SMALL_OBSTACLE = SimParams(obstacle_size=1.0, goal_spread=0.0, monitor_cost=10.0)
 

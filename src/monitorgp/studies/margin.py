@@ -20,7 +20,7 @@ from one at half of it. So each run's share is also *judged* on many fresh pairs
 (``JUDGING_PAIRS`` of their own stream, seeded by the cell's test seed; no run or tuned baseline
 sees them): the run's program, the best tuned baseline and doing nothing are simulated on the
 same pairs. The judged shares say how good the programs are; the criterion is counted on the
-test pairs, as the issue states it, and on the judging pairs beside it.
+test pairs, as the criterion states it, and on the judging pairs beside it.
 """
 
 from __future__ import annotations

@@ -30,7 +30,7 @@ from ..yardsticks import (
 )
 from . import paper
 
-#: The paper's grid (SPEC §7).
+#: The paper's grid (docs/spec.md §7).
 PAPER_NOISE = (0.0, 0.2, 1.0, 3.0, 5.0)
 PAPER_DISTANCES = ((1.0, 4.0), (2.0, 10.0), (15.0, 18.0))
 _SEED_DOMAIN = 11
@@ -66,9 +66,9 @@ class Candidate:
 
 
 def text_distance(candidate: Candidate) -> tuple:
-    """How far a candidate departs from the paper's text and SPEC's first reading, for ties.
+    """How far a candidate departs from the paper's text and the first reading of the model (docs/spec.md), for ties.
 
-    Fewer changed values first; then the goal nearer the middle of its face (SPEC's choice), an
+    Fewer changed values first; then the goal nearer the middle of its face (docs/spec.md's choice), an
     obstacle nearer 1 × 1 (small enough to pass beside, as the paper's robots did), and the
     other values nearer today's.
     """
@@ -79,7 +79,7 @@ def text_distance(candidate: Candidate) -> tuple:
 
 
 #: The candidates of the default selection (docs/model.md): obstacle sizes × goal placements; then
-#: the price of a reading (SPEC's 10 is a choice too) halved and doubled, for today's model and for
+#: the price of a reading (docs/spec.md's 10 is a choice too) halved and doubled, for today's model and for
 #: the geometries where the first stage agreed most (obstacles of 5 and more, goals off the middle).
 OBSTACLE_SIZES = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
 GOAL_SPREADS = (0.0, 0.5, 0.9)

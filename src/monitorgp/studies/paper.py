@@ -1,4 +1,4 @@
-"""What Atkin & Cohen (1993) reported, to set beside our results (SPEC §8; OCR-uncertain cells),
+"""What Atkin & Cohen (1993) reported, to set beside our results (docs/spec.md §8; OCR-uncertain cells),
 and the one rule by which a strategy of ours *agrees* with a cell of their Table 1.
 
 The rule, used by the report, the replication and model selection alike:
