@@ -1,4 +1,4 @@
-"""The CLI's modules depend only downward: __init__ → commands → study → store → common → inputs.
+"""The CLI's modules depend only downward: __init__ → commands → study → store → common → inputs, interrupts.
 
 A command module (one that registers commands) never imports another one, even inside a function,
 so shared helpers have one home and no import circle can form again.
@@ -13,7 +13,7 @@ import monitorgp.cli
 
 CLI = Path(monitorgp.cli.__file__).parent
 #: Lower layers first; a module may import only modules of a strictly lower layer.
-LAYERS = {"inputs": 0, "common": 1, "store": 2, "study": 3}
+LAYERS = {"inputs": 0, "interrupts": 0, "common": 1, "store": 2, "study": 3}
 COMMAND_LAYER, TOP_LAYER = 4, 5
 
 

@@ -16,6 +16,7 @@ import typer
 from .. import __version__
 from . import analysis, atlas, evolution, experiments, judge, models, programs, yardsticks  # noqa: F401  (register the commands)
 from .common import UserError, app
+from .interrupts import Interrupted, sigterm_raises, status_of
 
 __all__ = ["app", "main", "run"]
 
@@ -46,12 +47,19 @@ def _fail(message: str, status: int = 2) -> int:
 def run(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status instead of exiting."""
     try:
-        result = app(args=argv, prog_name="monitorgp", standalone_mode=False)
+        with sigterm_raises():
+            result = app(args=argv, prog_name="monitorgp", standalone_mode=False)
     except UserError as exc:
         return _fail(str(exc))
-    except (typer.Abort, KeyboardInterrupt):
+    except Interrupted as exc:  # Ctrl-C or SIGTERM in a command that resumes: what is stored, how to go on
+        print(f"monitorgp: {exc}", file=sys.stderr)
+        return exc.status
+    except KeyboardInterrupt as exc:
         print("monitorgp: interrupted", file=sys.stderr)
-        return 130
+        return status_of(exc)
+    except typer.Abort:
+        print("monitorgp: interrupted", file=sys.stderr)
+        return status_of(KeyboardInterrupt())
     except typer.TyperException as exc:  # usage errors: bad option values, unknown options
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         return _fail(message)

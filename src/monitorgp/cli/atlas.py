@@ -17,6 +17,7 @@ from rich.progress import (
 
 from .common import UserError, app
 from .inputs import DIRECTORY
+from .interrupts import resumable, running
 from .store import (
     CHECKPOINT_OPTION,
     LISTEN_OPTION,
@@ -52,16 +53,23 @@ def atlas(
     bar = Progress(TextColumn(f"{design.name}"), BarColumn(), MofNCompleteColumn(), TextColumn("units"),
                    TimeElapsedColumn(), TimeRemainingColumn(), console=console, disable=not console.is_terminal)
     task = bar.add_task("atlas", total=None)
+    done: list[int] = [0, 0]  # units finished, of all
+
+    def progress(p) -> None:
+        done[:] = [p.done, p.total]
+        bar.update(task, completed=p.done, total=p.total)
+
+    def stored() -> str:
+        return (f"{done[0]} of {done[1] or '?'} units of the atlas {design.name!r} are finished and stored in {db} "
+                "(runs in progress from their last checkpoint); the same command resumes")
+
     try:
-        with open_store(db) as store:
+        with resumable(stored), running(executor), open_store(db) as store:
             with bar:
-                run_atlas(store, design, executor, checkpoint_every,
-                          lambda p: bar.update(task, completed=p.done, total=p.total))
+                run_atlas(store, design, executor, checkpoint_every, progress)
             reading = read_atlas(store, design)
     except StoreError as exc:
         raise UserError(str(exc)) from None
-    finally:
-        executor.close()
     try:
         made = write_atlas(reading, out)
     except OSError as exc:

@@ -32,6 +32,7 @@ from .common import (
     seed_option,
 )
 from .inputs import WORKERS, Distances, Integer, OneOf, condition
+from .interrupts import resumable
 from .store import CHECKPOINT_OPTION, db_option
 
 #: --population, --max-generations, --stagnation: positive here, bounded by the GA's own checks.
@@ -76,7 +77,15 @@ def evolve(
     except StoreError as exc:
         raise UserError(str(exc)) from None
     console = Console(stderr=True, highlight=False)
-    with store, _EvolutionDisplay(console, ga, spec.condition, seed, enabled=not as_json) as display:
+
+    def stored() -> str:
+        progress = store.progress(store.start_run(spec.definition()).id)
+        where = "no generation yet" if progress is None else f"generation {progress[0]}"
+        return (f"the run is stored in {db} up to its last checkpoint ({where}, every {checkpoint_every} "
+                "generations); the same command resumes")
+
+    with store, resumable(stored), _EvolutionDisplay(console, ga, spec.condition, seed,
+                                                     enabled=not as_json) as display:
         try:
             record = run_stored(store, spec, checkpoint_every, display.generation, display.resumed, threads)
         except StoreError as exc:

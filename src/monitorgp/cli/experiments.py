@@ -15,6 +15,7 @@ from rich.text import Text
 
 from .common import UserError, app, command_count
 from .inputs import DIRECTORY, EXPERIMENT, OneOf
+from .interrupts import resumable, running
 from .store import (
     CHECKPOINT_OPTION,
     DB_OPTION,
@@ -132,7 +133,8 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
         raise
     console = Console(stderr=True, highlight=False)
     try:
-        with GridDisplay(console, experiment, executor, enabled=not quiet) as display:
+        with resumable(lambda: runs_stored(db, experiment)), running(executor), \
+                GridDisplay(console, experiment, executor, enabled=not quiet) as display:
             side = None
             if with_yardsticks:
                 from ..experiment import tracer_warm_up
@@ -147,9 +149,26 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
     except StoreError as exc:
         store.close()
         raise UserError(str(exc)) from None
-    finally:
-        executor.close()
+    except BaseException:
+        store.close()
+        raise
     return store, experiment_id, experiment
+
+
+def runs_stored(db: Path, experiment) -> str:
+    """What an interrupted experiment leaves: its finished runs in the store (read afresh, so
+    the count is what a resume will find), and how to go on."""
+    from ..experiment import Store, StoreError
+
+    total = sum(1 for _ in experiment.runs())
+    try:
+        with Store.open(db, create=False, readonly=True) as store:
+            found = [e for e in store.experiments() if e["name"] == experiment.name]
+            finished = sum(1 for _, _, run in store.experiment_runs(found[0]["id"]) if run.finished) if found else 0
+    except (StoreError, OSError):
+        return f"what was finished is stored in {db}; the same command resumes"
+    return (f"{finished} of {total} runs of {experiment.name!r} are finished and stored in {db} (the others "
+            "resume from their last checkpoint); the same command resumes")
 
 
 @app.command()
@@ -190,7 +209,7 @@ def reproduce(
     store, experiment_id, design = run_experiment_command("quick" if quick else "paper", db, workers,
                                                           scheduler, listen, checkpoint_every, False, model,
                                                           with_yardsticks=True)
-    with store:
+    with store, resumable(lambda: f"{runs_stored(db, design)}; the yardsticks computed are stored too"):
         print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
         compute_yardsticks(store, design.name, workers, scheduler)  # prints them; computes any still missing
         path = write_study_report(store, design.name, out)

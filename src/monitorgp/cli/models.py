@@ -20,6 +20,7 @@ from .common import (
     seed_option,
 )
 from .inputs import DIRECTORY
+from .interrupts import running
 from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store, workers_for
 
 
@@ -60,7 +61,7 @@ def model_select(
                         TimeElapsedColumn(), console=console, disable=as_json or not console.is_terminal)
     task = progress.add_task("cells", total=None)
     try:
-        with open_store(db) as store, progress:
+        with running(executor), open_store(db) as store, progress:
             selection = ms.select(store, executor, chosen, seed, pairs, test_pairs,
                                   on_cell=lambda done, total: progress.update(task, completed=done, total=total),
                                   replicates=replicates)
@@ -68,8 +69,6 @@ def model_select(
                            if bayes else [])
     except StoreError as exc:
         raise UserError(str(exc)) from None
-    finally:
-        executor.close()
     text = ms.markdown(selection)
     data = selection.as_dict()
     if comparisons:

@@ -10,6 +10,7 @@ from pathlib import Path
 from rich.console import Console
 
 from .common import UserError
+from .interrupts import running
 from .store import workers_for
 
 
@@ -44,14 +45,13 @@ def compute_yardsticks(store, name, workers, scheduler) -> list[str]:
     console = Console(stderr=True, highlight=False)
     cells = {c.index: c for c in design.cells()}
     try:
-        results = study.compute(store, experiment_id, design, executor, lambda i, y: console.print(
-            f"yardsticks of {cells[i].label}: nothing {y.nothing:.1f}, best baseline {y.best_baseline.test_fitness:.1f} "
-            f"({y.best_baseline.family}), Bayes {y.bayes:.1f}, clairvoyant {y.clairvoyant:.1f} [{y.seconds:.1f} s]",
-            markup=False, soft_wrap=True))
+        with running(executor):
+            results = study.compute(store, experiment_id, design, executor, lambda i, y: console.print(
+                f"yardsticks of {cells[i].label}: nothing {y.nothing:.1f}, best baseline "
+                f"{y.best_baseline.test_fitness:.1f} ({y.best_baseline.family}), Bayes {y.bayes:.1f}, clairvoyant "
+                f"{y.clairvoyant:.1f} [{y.seconds:.1f} s]", markup=False, soft_wrap=True))
     except StoreError as exc:
         raise UserError(str(exc)) from None
-    finally:
-        executor.close()
     return [
         f"{cells[i].label}: nothing {y.nothing:.1f}, best baseline {y.best_baseline.test_fitness:.1f} "
         f"({y.best_baseline.family}), Bayes {y.bayes:.1f} (at most {y.bounds.gap:.0f} below optimal), "

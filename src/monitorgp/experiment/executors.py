@@ -12,6 +12,7 @@ import contextlib
 import logging
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -53,13 +54,23 @@ class SerialExecutor:
     def close(self) -> None:
         pass
 
+    def abort(self) -> None:
+        """Stop at once (an interrupt): nothing runs elsewhere."""
+
 
 def _exit_with(parent: int, period: float = 1.0) -> None:
-    """Worker initializer: end this worker when the process that started it is gone.
+    """Worker initializer: leave interrupts to the coordinator, and end this worker when the
+    process that started it is gone.
 
-    A pool's workers wait for tasks on a pipe they also hold open themselves, so a coordinator
-    killed outright (SIGKILL, or a signal sent to it alone) would leave them waiting forever.
+    Ctrl-C in a terminal (or a signal sent to the process group) reaches every worker too; the
+    coordinator alone decides what happens (it stores what is done, ends the workers and says how
+    to resume), so a worker ignores SIGINT and SIGTERM rather than dying mid-task with a traceback
+    of its own. A pool's workers wait for tasks on a pipe they also hold open themselves, so a
+    coordinator killed outright (SIGKILL, or a signal sent to it alone) would leave them waiting
+    forever: the watch ends them.
     """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -90,6 +101,27 @@ class ProcessExecutor:
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
+    def abort(self) -> None:
+        """Stop at once (an interrupt): the workers are killed mid-task, their work lost (each run
+        resumes from its last stored checkpoint), and the pool shut down, its queues released."""
+        for process in list((getattr(self.pool, "_processes", None) or {}).values()):
+            with contextlib.suppress(Exception):
+                process.kill()
+        with contextlib.suppress(Exception):
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
+
 
 class DaskExecutor:
     """A Dask distributed cluster: an existing scheduler's address, or ``"local"``.
@@ -108,10 +140,14 @@ class DaskExecutor:
         self.cluster = None
         try:
             if address == "local":
-                self.cluster = LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True, host=host,
-                    dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR,
-                )
+                # The workers start with SIGINT ignored (a disposition a new process inherits), so
+                # Ctrl-C reaches only this process, which stops them: each would print its own
+                # traceback otherwise.
+                with _sigint_ignored():
+                    self.cluster = LocalCluster(
+                        n_workers=workers, threads_per_worker=1, processes=True, host=host,
+                        dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR,
+                    )
                 self.client = Client(self.cluster, timeout=timeout)
             else:
                 self.client = Client(address, timeout=timeout)
@@ -161,6 +197,12 @@ class DaskExecutor:
             self.client.close(timeout=5)
         if self.cluster is not None:
             self.cluster.close()
+
+    def abort(self) -> None:
+        """Stop (an interrupt): the client closed, a cluster started here shut down; the
+        scheduler drops the tasks of a client that left."""
+        with contextlib.suppress(Exception):
+            self.close()
 
 
 class _DaskTask:
