@@ -40,7 +40,10 @@ def analyze(
     as_json: bool = JSON_OPTION,
     model: str = MODEL_OPTION,
 ) -> None:
-    """Read a program's strategy: labels with constants and confidence, effective program, measures."""
+    """Read a program's strategy: labels with constants and confidence, effective program, measures.
+
+    Docs: docs/analysis.md.
+    """
     from ..reading import describe, read_strategy
 
     sim = model_params(model)
@@ -92,7 +95,10 @@ def report(
                              help="Directory for report.html, summary.md, figures."),
     name: str | None = typer.Option(None, "--experiment", help="The experiment (default: the only one)."),
 ) -> None:
-    """Write the study report: an HTML page, its figures as PNG and a Markdown summary."""
+    """Write the study report: an HTML page, its figures as PNG and a Markdown summary.
+
+    Docs: docs/analysis.md.
+    """
     with open_store(db, create=False, readonly=True) as store:
         path = write_study_report(store, name, out)
     typer.echo(f"report written to {path} (figures and summary.md beside it)")

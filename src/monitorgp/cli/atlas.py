@@ -41,7 +41,10 @@ def atlas(
     checkpoint_every: int = CHECKPOINT_OPTION,
 ) -> None:
     """Map the best tuned strategy over noise × distance × monitoring cost, evolve on a subgrid, and
-    score each paper cell's winner on every other cell; resumable (killed, it continues)."""
+    score each paper cell's winner on every other cell; resumable (killed, it continues).
+
+    Docs: docs/atlas.md.
+    """
     from ..atlas import FULL, QUICK, run_atlas
     from ..experiment import StoreError
     from ..report import write_atlas

@@ -65,7 +65,10 @@ def evolve(
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object at the end."),
     model: str = MODEL_OPTION,
 ) -> None:
-    """Evolve a monitoring strategy for one condition; resumes an interrupted run."""
+    """Evolve a monitoring strategy for one condition; resumes an interrupted run.
+
+    Docs: docs/evolution.md.
+    """
     from ..experiment import RunSpec, Store, StoreError, run_stored
 
     ga, sim = _parameters(ga_settings, config, sets, model, {"--population": ("population", population),

@@ -174,7 +174,7 @@ def runs_stored(db: Path, experiment) -> str:
 @app.command()
 def experiment(
     spec: str = typer.Argument(..., parser=EXPERIMENT, metavar="EXPERIMENT",
-                               help="A preset (paper, quick) or an experiment file (.toml)."),
+                               help="A preset (`monitorgp presets` lists them) or an experiment file (.toml)."),
     db: Path = DB_OPTION,
     workers: int | None = WORKERS_OPTION,
     scheduler: str | None = SCHEDULER_OPTION,
@@ -183,13 +183,32 @@ def experiment(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No live display."),
     model: str | None = EXPERIMENT_MODEL_OPTION,
 ) -> None:
-    """Run every (cell, seed) of an experiment; resumes, skipping finished runs."""
+    """Run every (cell, seed) of an experiment; resumes, skipping finished runs.
+
+    Docs: docs/experiments.md.
+    """
     from ..studies import summarize
 
     store, experiment_id, design = run_experiment_command(spec, db, workers, scheduler, listen,
                                                           checkpoint_every, quiet, model)
     with store:
         print_summary(Console(highlight=False), design, summarize(store, experiment_id, design))
+
+
+@app.command()
+def presets() -> None:
+    """List the experiment presets: name, number of runs and what each is for.
+
+    A preset is an experiment file shipped with monitorgp; `monitorgp experiment NAME` runs it.
+
+    Docs: docs/experiments.md.
+    """
+    from ..experiment import load_preset, preset_names
+
+    for name in preset_names():
+        design = load_preset(name)
+        runs = sum(1 for _ in design.runs())
+        typer.echo(f"{name:<14} {runs:>4} runs  {design.description}")
 
 
 @app.command()
@@ -203,7 +222,10 @@ def reproduce(
     checkpoint_every: int = CHECKPOINT_OPTION,
     model: str | None = EXPERIMENT_MODEL_OPTION,
 ) -> None:
-    """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report."""
+    """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report.
+
+    Docs: docs/replication.md.
+    """
     from ..studies import summarize
 
     store, experiment_id, design = run_experiment_command("quick" if quick else "paper", db, workers,
@@ -221,7 +243,10 @@ def status(
     db: Path = DB_OPTION,
     name: str | None = typer.Option(None, "--experiment", help="Only this experiment."),
 ) -> None:
-    """What is done, running and left, per experiment and cell."""
+    """What is done, running and left, per experiment and cell.
+
+    Docs: docs/experiments.md.
+    """
     from ..atlas import is_atlas_experiment
     from ..experiment import StoreError, stored_experiment
     from ..studies import summarize
@@ -273,7 +298,10 @@ def export(
     out: Path = typer.Option(..., "--out", parser=DIRECTORY, metavar="DIR",
                              help="Directory to write runs, logbooks, retests, cells."),
 ) -> None:
-    """Export runs, logbooks, retests and per-cell summaries as CSV or Parquet tables."""
+    """Export runs, logbooks, retests and per-cell summaries as CSV or Parquet tables.
+
+    Docs: docs/experiments.md.
+    """
     from ..experiment import StoreError
     from ..report import export_tables
 

@@ -26,7 +26,10 @@ def judge(
     its tuned baselines and of every run stored for the same condition and model, under any GA
     setting. Prints the share of the best known margin reached by the run the cell picks and by the
     median run (each ± one standard error), how much the picking fitness flattered the pick, and the
-    cost of a run: trials, and the commands they executed (a cost no machine changes)."""
+    cost of a run: trials, and the commands they executed (a cost no machine changes).
+
+    Docs: docs/yardsticks.md.
+    """
     from ..experiment import StoreError
     from ..studies import judge_cells, judged_verdict, select_experiment
 

@@ -21,6 +21,11 @@ from .common import (
 )
 from .inputs import DIRECTORY
 from .interrupts import running
+
+#: The default candidates of studies.model_selection.default_candidates, in words (a test holds
+#: the two together; the study itself is imported only when the command runs).
+DEFAULT_CANDIDATES_TEXT = ("32 candidates: obstacle sizes 1, 2, 3, 5, 7, 10 × goal spreads 0, 0.5, 0.9, and monitoring "
+                           "costs 5 and 20 for the small obstacle and for sizes 5, 7, 10 with spreads 0.5, 0.9")
 from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store, workers_for
 
 
@@ -28,8 +33,8 @@ from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store, work
 def model_select(
     candidates: list[str] = typer.Option([], "--candidate", "-c",
                                          help="A candidate model as FIELD=VALUE[,FIELD=VALUE] changes to the "
-                                              "small-obstacle model (repeatable; default: obstacle sizes 1–10 "
-                                              "× goal spreads 0, 0.5, 0.9)."),
+                                              "small-obstacle model (repeatable; default: "
+                                              f"{DEFAULT_CANDIDATES_TEXT})."),
     db: Path = db_option("SQLite store: tuned cells are kept and reused."),
     out: Path | None = typer.Option(None, "--out", parser=DIRECTORY, metavar="DIR",
                                     help="Write model_selection.md and .json to this directory."),
@@ -47,7 +52,10 @@ def model_select(
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Tune every baseline family in every cell of the paper's grid under each candidate model and
-    count the cells whose best family agrees with Table 1; resumable (the store keeps each cell)."""
+    count the cells whose best family agrees with Table 1; resumable (the store keeps each cell).
+
+    Docs: docs/model.md.
+    """
     from ..experiment import StoreError
     from ..studies import model_selection as ms
 

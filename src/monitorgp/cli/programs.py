@@ -50,7 +50,10 @@ def simulate(
                                      help="Write a PNG of the paths and readings."),
     model: str = MODEL_OPTION,
 ) -> None:
-    """Run a program on N seeded pairs and report each trial and the mean fitness."""
+    """Run a program on N seeded pairs and report each trial and the mean fitness.
+
+    Docs: docs/model.md.
+    """
     sim = model_params(model)
     lo_hi = condition(noise, distance, sim).distance
     if with_trace and pairs > MAX_TRACED_PAIRS:
@@ -143,7 +146,10 @@ def _print_simulation(text, traced, fitness, noise, lo_hi, seed, with_trace, plo
 def show(
     program: str = PROGRAM_ARGUMENT,
 ) -> None:
-    """Print a program's canonical text."""
+    """Print a program's canonical text.
+
+    Docs: docs/model.md.
+    """
     typer.echo(format_program(load_program(program)), nl=False)
 
 
@@ -152,13 +158,19 @@ def random_program(
     seed: int = seed_option(0, "Seed of the random genome."),
     length: int = count_option(30, "--length", MAX_GENOME_LENGTH, "Number of commands.", "-l"),
 ) -> None:
-    """Print a random genome (uniform commands, operands and handler pointers) as text."""
+    """Print a random genome (uniform commands, operands and handler pointers) as text.
+
+    Docs: docs/model.md.
+    """
     typer.echo(format_program(random_genome(np.random.default_rng(seed), length)), nl=False)
 
 
 @app.command("strategies")
 def list_strategies() -> None:
-    """List the reference strategies shipped with monitorgp."""
+    """List the reference strategies shipped with monitorgp.
+
+    Docs: docs/analysis.md.
+    """
     for name in strategies.names():
         typer.echo(f"{name:<14} {strategies.description(name)}")
 

@@ -48,7 +48,10 @@ def baselines(
     """Tune every baseline family on training pairs; print the best of each with its program.
 
     By default only programs the default GA's genome can express compete (as in the yardsticks a
-    study computes), so that the baselines are what evolution could have found."""
+    study computes), so that the baselines are what evolution could have found.
+
+    Docs: docs/yardsticks.md.
+    """
     from .. import strategies
     from ..sim import TEST_STREAM, evaluate
     from ..yardsticks import (
@@ -95,7 +98,10 @@ def yardsticks(
     workers: int | None = WORKERS_OPTION,
     scheduler: str | None = SCHEDULER_OPTION,
 ) -> None:
-    """Compute and store every cell's yardsticks: nothing, baselines, Bayes policy, clairvoyant."""
+    """Compute and store every cell's yardsticks: nothing, baselines, Bayes policy, clairvoyant.
+
+    Docs: docs/yardsticks.md.
+    """
     store = open_store(db)
     with store:
         for line in compute_yardsticks(store, name, workers, scheduler):
