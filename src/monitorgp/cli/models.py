@@ -22,11 +22,12 @@ from .common import (
 from .inputs import DIRECTORY
 from .interrupts import running
 
+from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store, workers_for
+
 #: The default candidates of studies.model_selection.default_candidates, in words (a test holds
 #: the two together; the study itself is imported only when the command runs).
 DEFAULT_CANDIDATES_TEXT = ("32 candidates: obstacle sizes 1, 2, 3, 5, 7, 10 × goal spreads 0, 0.5, 0.9, and monitoring "
                            "costs 5 and 20 for the small obstacle and for sizes 5, 7, 10 with spreads 0.5, 0.9")
-from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store, workers_for
 
 
 @app.command("model-select")
