@@ -21,7 +21,6 @@ from .common import (
 )
 from .inputs import DIRECTORY
 from .interrupts import running
-
 from .store import SCHEDULER_OPTION, WORKERS_OPTION, db_option, open_store, workers_for
 
 #: The default candidates of studies.model_selection.default_candidates, in words (a test holds
