@@ -208,7 +208,7 @@ def presets() -> None:
     for name in preset_names():
         design = load_preset(name)
         runs = sum(1 for _ in design.runs())
-        typer.echo(f"{name:<14} {runs:>4} runs  {design.description}")
+        typer.echo(f"{name:<17} {runs:>4} runs  {design.description}")
 
 
 @app.command()
@@ -224,7 +224,7 @@ def reproduce(
 ) -> None:
     """Reproduce the study: run the paper's grid (or --quick), summarise every cell, write the report.
 
-    Docs: docs/replication.md.
+    Docs: docs/reproducing.md.
     """
     from ..studies import summarize
 

@@ -28,7 +28,7 @@ def judge(
     median run (each ± one standard error), how much the picking fitness flattered the pick, and the
     cost of a run: trials, and the commands they executed (a cost no machine changes).
 
-    Docs: docs/yardsticks.md.
+    Docs: docs/trust.md.
     """
     from ..experiment import StoreError
     from ..studies import judge_cells, judged_verdict, select_experiment
