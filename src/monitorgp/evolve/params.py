@@ -33,15 +33,16 @@ MAX_POPULATION = 100_000
 #: The named settings, in the order of the table's columns.
 SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup")
 SETTING_MEANINGS = {
-    "paper-literal": "the paper's GA exactly (docs/spec.md §6)",
+    "paper-literal": "the paper's GA exactly (docs/spec.md §6): 15 training pairs, mutation 1/500, patience 120",
     "calibrated-v1": "calibrated on 60 training pairs, without the shaped tail or the behaviour archive",
-    "calibrated": "calibrated by experiment (docs/calibration.md): 120 fixed training pairs, a shaped tail, a reading niche and a behaviour archive",
+    "calibrated": "chosen by experiment (docs/calibration.md): 120 fixed training pairs, a shaped tail, a reading "
+                  "niche and a behaviour archive",
     "resampled": "calibrated with training noise drawn afresh every 10 generations and the final pick "
                  "made on unseen pairs",
-    "raced": "calibrated with racing over the training pairs and a reported fitness on unseen pairs, as good "
-             "at a third of the trials (docs/calibration.md)",
-    "raced-dup": "the default: raced with a mutation that duplicates a command, which finds the blind-then-reading "
-                 "approaches raced missed (docs/calibration.md)",
+    "raced": "calibrated with racing over the training pairs (about a third of its trials) and a fitness "
+             "reported on unseen pairs, by which a cell picks its run",
+    "raced-dup": "the default: raced with a mutation that duplicates a command, so that a blind run of MOVEs "
+                 "grows a step at a time",
 }
 DEFAULT_SETTING = "raced-dup"
 
