@@ -28,7 +28,7 @@ from monitorgp.cli import app, inputs, run
 COMMANDS = {info.name or info.callback.__name__.replace("_", "-"): info.callback for info in app.registered_commands}
 #: Commands cheap enough to run for real with small valid values; the others are always given
 #: one value the layer must refuse, so that a drawn command line never starts a study.
-LIGHT = {"show", "random", "strategies", "simulate", "analyze", "status", "export", "judge"}
+LIGHT = {"show", "random", "strategies", "simulate", "analyze", "status", "export", "judge", "presets"}
 #: Annotations that mean a number or a path: each such parameter must have a parser of the layer.
 CHECKED_KINDS = (int, float, Path, inputs.Distances)
 

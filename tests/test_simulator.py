@@ -789,3 +789,15 @@ def test_no_compiled_function_calls_a_compiled_function_of_another_module():
     if checked == 0:
         pytest.skip("compiled with NUMBA_DISABLE_JIT=1: nothing is cached")
     assert crossing == []
+
+
+def test_the_kernel_s_plain_constants_mirror_the_language():
+    """numba folds plain ints into the compiled code, so the kernel keeps its own copies of the
+    opcodes and EVA numbers: they must be the language's."""
+    from monitorgp import language
+    from monitorgp.sim import kernel
+
+    for op in language.Op:
+        assert getattr(kernel, op.name) == int(op), op.name
+    for name in ("EVA_REACHED", "EVA_CONTACT", "EVA_GOAL_DIRECTION", "EVA_OBSTACLE_AHEAD"):
+        assert getattr(kernel, name) == getattr(language, name), name

@@ -28,9 +28,8 @@ from ..experiment import (
     run_experiment,
     stored_experiment,
 )
-from ..language import GenomeBatch, parse_program
-from ..sim import TEST_STREAM, evaluate
-from ..yardsticks import CellYardsticks
+from ..language import parse_program
+from ..yardsticks import CellYardsticks, score
 from ..yardsticks import study as yardstick_study
 from .design import AtlasDesign
 
@@ -94,12 +93,10 @@ def transfer_task(definition: dict[str, Any]) -> dict[str, Any]:
     experiment = experiment_from_definition(definition["experiment"])
     programs = [parse_program(text, f"transfer program {i}", experiment.sim.language)
                 for i, text in enumerate(definition["evolved"] + definition["tuned"])]
-    batch = GenomeBatch.from_genomes(programs)
     fitness = []
     for cell in experiment.cells():
-        trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim,
-                                       stream=TEST_STREAM)
-        fitness.append(evaluate(batch, trials, experiment.sim, threads=1).fitness.tolist())
+        trials = cell.condition.test_trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim)
+        fitness.append(score(programs, trials, experiment.sim, threads=1).fitness.tolist())
     matrix = np.array(fitness).T  # programs × target cells
     count = len(definition["evolved"])
     return {"evolved": matrix[:count].tolist(), "tuned": matrix[count:].tolist()}

@@ -9,7 +9,6 @@ from pathlib import Path
 import typer
 from rich.console import Console
 
-from ..sim import TEST_STREAM
 from .common import (
     DISTANCE_OPTION,
     JSON_OPTION,
@@ -49,7 +48,7 @@ def analyze(
     sim = model_params(model)
     cell = condition(noise, distance, sim)
     genome = load_program(program)
-    reading = read_strategy(genome, cell.trials(seed, pairs, sim, stream=TEST_STREAM), sim)
+    reading = read_strategy(genome, cell.test_trials(seed, pairs, sim), sim)
     analysis = describe(genome)
     if as_json:
         out = reading.as_dict() | {

@@ -52,10 +52,9 @@ def baselines(
 
     Docs: docs/yardsticks.md.
     """
-    from .. import strategies
-    from ..sim import TEST_STREAM, evaluate
     from ..yardsticks import (
         clairvoyant_bound,  # noqa: F401  (documented alongside)
+        nothing_fitness,
         trial_bounds,
         tune_all,
     )
@@ -64,10 +63,10 @@ def baselines(
     cell = condition(noise, distance, sim)
     limit = None if any_length else max_commands
     train = cell.trials(seed, pairs, sim)
-    test = cell.trials(test_seed, test_pairs, sim, stream=TEST_STREAM)
+    test = cell.test_trials(test_seed, test_pairs, sim)
     tuned = tune_all(train, test, sim, distance=cell.distance, max_commands=limit)
     limit_text = "programs of any length" if limit is None else f"programs of at most {limit} commands"
-    nothing = float(evaluate(strategies.load("nothing"), test, sim).fitness[0])
+    nothing = nothing_fitness(test, sim)
     bound = float(trial_bounds(test, sim).mean())
     if as_json:
         typer.echo(json.dumps({

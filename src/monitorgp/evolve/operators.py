@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..language import DEFAULT_LANGUAGE, OPCODE_COUNT, Language, Op
+from ..language import DEFAULT_LANGUAGE, EVA_OBSTACLE_AHEAD, OPCODE_COUNT, Language, Op
 
 MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete", "duplicate", "transpose", "unroll")
 REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE, DUPLICATE, TRANSPOSE, UNROLL = range(len(MUTATION_KINDS))
@@ -69,7 +69,7 @@ def random_commands(
         # P(3) = eva3_share overall: 3 with probability q, else uniform (which includes 3).
         q = (distribution.eva3_share - 0.25) / 0.75
         forced = _TAKES_EVA[op] & (rng.random(shape) < q)
-        out[..., 1] = np.where(forced, 3, out[..., 1])
+        out[..., 1] = np.where(forced, EVA_OBSTACLE_AHEAD, out[..., 1])
     return out
 
 

@@ -45,7 +45,7 @@ from ..sim import (
     Condition,
     SimParams,
     max_distance,
-    max_noise,
+    noise_problem,
 )
 from .runs import RunSpec
 from .store import Store, StoreError
@@ -261,8 +261,9 @@ def experiment_from_dict(data: dict[str, Any], source: str, default_name: str,
     # Within what the model can mean (docs/model.md): a level or a range beyond it is refused
     # here, naming the field, rather than when the first run draws its trials.
     for i, w in enumerate(noise):
-        if w > max_noise(sim):
-            raise _fail(f"{where}.noise[{i}]", f"noise w must be at most {max_noise(sim):g} (the sensor's range), got {w!r}")
+        problem = noise_problem(w, sim)
+        if problem is not None:
+            raise _fail(f"{where}.noise[{i}]", problem)
     for i, (_, hi) in enumerate(ranges):
         if hi > max_distance(sim):
             raise _fail(f"{where}.distances[{i}]", f"distances must be at most {max_distance(sim):g} (the sensor's "

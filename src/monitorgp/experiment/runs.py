@@ -14,7 +14,7 @@ from typing import Any
 from ..config import to_dict
 from ..evolve import DEFAULT_GA, GAParams, GAState, LogRow, RunResult, evolve
 from ..language import Genome, format_program
-from ..sim import DEFAULT_PARAMS, TEST_STREAM, Condition, SimParams, outcomes
+from ..sim import DEFAULT_PARAMS, Condition, SimParams, outcomes
 from .store import RunRecord, Store
 
 
@@ -52,7 +52,7 @@ def advance(
 
 def retest(spec: RunSpec, genome: Genome) -> list[dict[str, Any]]:
     """Per-trial results of ``genome`` on the condition's test pairs."""
-    trials = spec.condition.trials(spec.test_seed, spec.params.test_pairs, spec.sim, stream=TEST_STREAM)
+    trials = spec.condition.test_trials(spec.test_seed, spec.params.test_pairs, spec.sim)
     out = []
     # The measures only: outcomes() gives trace()'s measures without recording every command.
     for t in outcomes(genome, trials, spec.sim, threads=1):

@@ -13,7 +13,11 @@ from .genome import (
 )
 from .opcodes import (
     DEFAULT_LANGUAGE,
+    EVA_CONTACT,
     EVA_COUNT,
+    EVA_GOAL_DIRECTION,
+    EVA_OBSTACLE_AHEAD,
+    EVA_REACHED,
     HANDLER_EVAS,
     OP_KEYWORD,
     OPCODE_COUNT,
@@ -24,7 +28,11 @@ from .text import ProgramSyntaxError, format_command, format_program, parse_prog
 
 __all__ = [
     "DEFAULT_LANGUAGE",
+    "EVA_CONTACT",
     "EVA_COUNT",
+    "EVA_GOAL_DIRECTION",
+    "EVA_OBSTACLE_AHEAD",
+    "EVA_REACHED",
     "HANDLER_EVAS",
     "OPCODE_COUNT",
     "OP_KEYWORD",

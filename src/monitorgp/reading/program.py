@@ -29,6 +29,9 @@ import numpy as np
 
 from ..language import (
     DEFAULT_LANGUAGE,
+    EVA_CONTACT,
+    EVA_OBSTACLE_AHEAD,
+    EVA_REACHED,
     HANDLER_EVAS,
     Genome,
     Language,
@@ -78,14 +81,14 @@ def _always_stops(c: Command, reads_range: bool, language: Language) -> bool:
     return (
         (c.a in (0, 1) and threshold >= 1.0)
         or (c.a == 2 and threshold >= 6.0)
-        or (c.a == 3 and not reads_range)
+        or (c.a == EVA_OBSTACLE_AHEAD and not reads_range)
     )
 
 
 def _never_repeats(c: Command, reads_range: bool, moves: bool) -> bool:
     if c.op != Op.LOOP_EVA:
         return False
-    return (c.a == 3 and not reads_range) or (c.a in (0, 1) and not moves)
+    return (c.a == EVA_OBSTACLE_AHEAD and not reads_range) or (c.a in (EVA_REACHED, EVA_CONTACT) and not moves)
 
 
 def _scan(commands: list[Command], reads_range: bool, moves: bool, language: Language) -> list[Command]:
@@ -107,12 +110,12 @@ def liveness(genome: Genome, language: Language = DEFAULT_LANGUAGE) -> Liveness:
         live: list[Command] = list(_scan(segments[MAIN], reads_range, moves, language))
         handlers = {
             eva for eva in HANDLER_EVAS
-            if eva in enabled and segments[eva] and (reads_range if eva == 3 else moves)
+            if eva in enabled and segments[eva] and (reads_range if eva == EVA_OBSTACLE_AHEAD else moves)
         }
         for eva in sorted(handlers):
             live += _scan(segments[eva], reads_range, moves, language)
         facts = (
-            any(c.op == Op.MONITOR and c.a == 3 for c in live),
+            any(c.op == Op.MONITOR and c.a == EVA_OBSTACLE_AHEAD for c in live),
             any(c.op == Op.MOVE for c in live),
             {c.a for c in live if c.op == Op.ENABLE},
         )
@@ -188,13 +191,13 @@ def move_dependence(genome: Genome, language: Language = DEFAULT_LANGUAGE) -> li
         if name != MAIN and name not in live.live_handlers:
             continue
         scaled = False
-        gated = name == 3
+        gated = name == EVA_OBSTACLE_AHEAD
         for c in commands:
             if c.index not in live.live:
                 continue
-            if c.op == Op.LOOP_EVA and c.a == 3:
+            if c.op == Op.LOOP_EVA and c.a == EVA_OBSTACLE_AHEAD:
                 scaled = True
-            elif c.op == Op.IF_STOP and c.a == 3:
+            elif c.op == Op.IF_STOP and c.a == EVA_OBSTACLE_AHEAD:
                 gated = True
             elif c.op == Op.MOVE:
                 out.append(MoveDependence(c.index, name, scaled, gated))

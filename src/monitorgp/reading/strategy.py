@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from ..language import Genome
+from ..language import EVA_OBSTACLE_AHEAD, Genome
 from ..sim import DEFAULT_PARAMS, SimParams, Trials, TrialTrace, trace
 from .measures import trial_measures
 from .program import describe
@@ -108,7 +108,7 @@ def _readings(t: TrialTrace, step: float) -> list[Reading]:
 
     last_hits = 0
     for event in t.events:
-        if event["op"] == "MONITOR" and event.get("eva") == 3:
+        if event["op"] == "MONITOR" and event.get("eva") == EVA_OBSTACLE_AHEAD:
             close(False)
             aim = (event["heading"] - t.goal_direction) % 8
             current = {"value": event["value"], "aim": aim - 8 if aim > 4 else aim, "moved": 0.0,

@@ -20,7 +20,7 @@ from ..experiment import Experiment, Store, StoreError
 from ..language import parse_program
 from ..reading import FAMILIES as STRATEGY_FAMILIES
 from ..reading import StrategyReading, read_strategy
-from ..sim import TEST_STREAM, trace
+from ..sim import trace
 from ..studies import (
     JUDGING_PAIRS,
     CellSummary,
@@ -73,8 +73,8 @@ def analyse_study(store: Store, experiment_id: int, experiment: Experiment) -> S
                          f"run `monitorgp experiment` first")
     by_index = {cell.index: cell for cell in experiment.cells()}
     test_trials = {
-        c.index: by_index[c.index].condition.trials(experiment.test_seed(by_index[c.index]), experiment.ga.test_pairs,
-                                                    experiment.sim, stream=TEST_STREAM)
+        c.index: by_index[c.index].condition.test_trials(experiment.test_seed(by_index[c.index]),
+                                                         experiment.ga.test_pairs, experiment.sim)
         for c in cells if c.finished
     }
     runs: list[dict[str, Any]] = []

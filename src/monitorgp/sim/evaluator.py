@@ -16,7 +16,16 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from ..language import DEFAULT_LANGUAGE, OP_KEYWORD, Genome, GenomeBatch, Op, decode, format_command
+from ..language import (
+    DEFAULT_LANGUAGE,
+    EVA_OBSTACLE_AHEAD,
+    OP_KEYWORD,
+    Genome,
+    GenomeBatch,
+    Op,
+    decode,
+    format_command,
+)
 from . import kernel
 from .params import DEFAULT_PARAMS, SimParams
 from .world import Trials
@@ -203,7 +212,7 @@ class TrialTrace:
     @property
     def monitoring_points(self) -> list[dict[str, object]]:
         """Events of ``MONITOR EVA 3``: where the robot read its range sensor, and the reading."""
-        return [e for e in self.events if e["op"] == "MONITOR" and e["eva"] == 3]
+        return [e for e in self.events if e["op"] == "MONITOR" and e["eva"] == EVA_OBSTACLE_AHEAD]
 
 
 def outcomes(genome: Genome, trials: Trials, params: SimParams = DEFAULT_PARAMS, first: int = 0,

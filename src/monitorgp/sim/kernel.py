@@ -112,6 +112,9 @@ SEGMENT_MAIN = -1  # T_SEGMENT holds the EVA number of the running handler, or t
 # Opcodes (mirrors monitorgp.language.Op; plain ints so numba folds them into the code).
 NOP, MOVE, TURNLEFT, TURNRIGHT, SETCOURSEGOAL, MONITOR = 0, 1, 2, 3, 4, 5
 LOOP_TIMES, LOOP_EVA, IF_STOP, ENABLE, DISABLE = 6, 7, 8, 9, 10
+# The EVAs (mirrors monitorgp.language's EVA_* names): reached, contact, the goal's direction,
+# the range sensor's last reading.
+EVA_REACHED, EVA_CONTACT, EVA_GOAL_DIRECTION, EVA_OBSTACLE_AHEAD = 0, 1, 2, 3
 
 
 # ============================================================================= the geometry
@@ -486,11 +489,11 @@ def trial_fitness(final_distance, energy, hits, kp):
 def eva_value(n, reached, contact, goal_direction, last_reading):
     """EVA n: 0 reached (1 or 0), 1 contact (1 or 0), 2 the goal's direction, 3 the last reading
     (0 before the first)."""
-    if n == 0:
+    if n == EVA_REACHED:
         return 1.0 if reached else 0.0
-    if n == 1:
+    if n == EVA_CONTACT:
         return 1.0 if contact else 0.0
-    if n == 2:
+    if n == EVA_GOAL_DIRECTION:
         return float(goal_direction)
     return last_reading
 
@@ -752,7 +755,7 @@ def run_genome(g, program, world, kp, exact_energy, measures, traces, event_coun
                         pc = seg_end
                     else:
                         # A proportional reduction loop: its count came from a reading.
-                        is_pr = op == LOOP_EVA and a == 3 and readings > 0
+                        is_pr = op == LOOP_EVA and a == EVA_OBSTACLE_AHEAD and readings > 0
                         stack_pos[sp] = here
                         stack_left[sp] = count
                         stack_pr[sp] = is_pr
@@ -773,7 +776,7 @@ def run_genome(g, program, world, kp, exact_energy, measures, traces, event_coun
                     monitor_energy += monitor_cost
                     monitors += 1
                     a = argument[here]
-                    if a == 3:
+                    if a == EVA_OBSTACLE_AHEAD:
                         # The range sensor (range_reading, written out to count the readings
                         # that draw noise).
                         true_distance = ray_entry(x, y, HEADING_DX[heading], HEADING_DY[heading], half)

@@ -40,6 +40,8 @@ _STRATA_DOMAIN = 3
 TRAIN_STREAM = 0
 TEST_STREAM = 1
 JUDGING_STREAM = 3
+#: The judging pairs' seed domain (Condition.judging_seed).
+_JUDGING_DOMAIN = 26
 
 #: The largest seed: seeds are stored in SQLite INTEGER columns (signed 64-bit).
 MAX_SEED = 2**63 - 1
@@ -132,10 +134,19 @@ def max_noise(params: SimParams = DEFAULT_PARAMS) -> float:
     return params.sensor_range
 
 
+def noise_problem(noise: float, params: SimParams = DEFAULT_PARAMS) -> str | None:
+    """What is wrong with noise level ``noise`` under ``params`` (None: nothing): the one rule every
+    command, experiment file and condition is checked by."""
+    if not (np.isfinite(noise) and 0 <= noise <= max_noise(params)):
+        return f"noise w must be a number from 0 to {max_noise(params):g} (the sensor's range), got {noise:g}"
+    return None
+
+
 def check_condition(noise: float, distance: tuple[float, float], params: SimParams = DEFAULT_PARAMS) -> None:
     """ValueError (one line) unless noise w and the distance range lie within the model's bounds."""
-    if not (np.isfinite(noise) and 0 <= noise <= max_noise(params)):
-        raise ValueError(f"noise w must be a number from 0 to {max_noise(params):g} (the sensor's range), got {noise:g}")
+    problem = noise_problem(noise, params)
+    if problem is not None:
+        raise ValueError(problem)
     lo, hi = _check_distance_range(distance)
     if hi > max_distance(params):
         raise ValueError(f"distance must be at most {max_distance(params):g} (the sensor's range), got {hi:g}")
@@ -406,6 +417,21 @@ class Condition:
         first: int = 0,
     ) -> Trials:
         return make_trials(seed, count, self.distance, self.noise, params, stream, noise_stream, first)
+
+    def test_trials(self, seed: int, count: int, params: SimParams = DEFAULT_PARAMS) -> Trials:
+        """The condition's test pairs of ``seed`` (a cell's test seed): what a run's result is
+        retested on, and the report's tables."""
+        return self.trials(seed, count, params, stream=TEST_STREAM)
+
+    def judging_seed(self) -> int:
+        """The judging pairs' seed: of the condition alone, the same for every experiment, setting
+        and store, so that programs judged anywhere are judged on the same pairs."""
+        entropy = [_JUDGING_DOMAIN, *(int(round(v * 1_000_000)) for v in (self.noise, *self.distance))]
+        return int(np.random.SeedSequence(entropy).generate_state(1)[0])
+
+    def judging_trials(self, count: int, params: SimParams = DEFAULT_PARAMS) -> Trials:
+        """The condition's judging pairs: fresh pairs no run, tuning or test saw."""
+        return self.trials(self.judging_seed(), count, params, stream=JUDGING_STREAM)
 
     def label(self) -> str:
         lo, hi = self.distance

@@ -30,7 +30,7 @@ from ..atlas import AtlasDesign, find_experiment, transfer_sources
 from ..experiment import Store, pick_best_run
 from ..language import parse_program
 from ..reading import read_strategy
-from ..sim import TEST_STREAM, trace
+from ..sim import trace
 from ..yardsticks import CellYardsticks
 from . import paper
 from .margin import share_of_margin
@@ -185,8 +185,7 @@ def _read_evolution(store: Store, design: AtlasDesign, missing: list[str]) -> li
         y = CellYardsticks.from_dict(yardsticks[cell.index])
         best = pick_best_run(records)
         genome = parse_program(best.best_program, f"run {best.id}", experiment.sim.language)
-        trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim,
-                                       stream=TEST_STREAM)
+        trials = cell.condition.test_trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim)
         reading = read_strategy(genome, trials, experiment.sim, trace(genome, trials, experiment.sim))
         shares = [share_of_margin(r.test_fitness, y) for r in records]
         out.append(EvolvedPoint(cell.condition.noise, cell.condition.distance, y.best_baseline.family, reading.text,

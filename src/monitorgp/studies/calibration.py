@@ -26,8 +26,8 @@ import numpy as np
 from ..experiment import Experiment, Store
 from ..language import parse_program
 from ..reading import read_strategy
-from ..sim import TEST_STREAM, Condition, Trials, trace
-from ..yardsticks import concat, tune
+from ..sim import Condition, Trials, trace
+from ..yardsticks import concat, nothing_fitness, tune
 
 PR_FAMILIES = ("PR", "DPR", "PR²")
 
@@ -92,15 +92,12 @@ def blind_share_within(trials: Trials, radius: float = 0.5, step: float = 0.1) -
 def judge_cell(store: Store, experiment_id: int, experiment: Experiment, cell_index: int) -> CellVerdict:
     cell = experiment.cells()[cell_index]
     sim, ga = experiment.sim, experiment.ga
-    test = cell.condition.trials(experiment.test_seed(cell), ga.test_pairs, sim, stream=TEST_STREAM)
+    test = cell.condition.test_trials(experiment.test_seed(cell), ga.test_pairs, sim)
     train = concat([cell.condition.trials(experiment.run_seed(cell, r), ga.training_pairs, sim)
                     for r in range(experiment.seeds_per_cell)])
     baseline = tune("PR", train, test, sim, cell.condition.distance, threads=1)
     check = tune("check", train, test, sim, cell.condition.distance, threads=1)
-    from .. import strategies
-    from ..sim import evaluate
-
-    nothing = float(evaluate(strategies.load("nothing"), test, sim).fitness[0])
+    nothing = nothing_fitness(test, sim)
     threshold = baseline.test_fitness - 0.02 * (baseline.test_fitness - nothing)
     blind_limit = blind_share_within(test, 0.5, sim.step_length)
     verdicts = []

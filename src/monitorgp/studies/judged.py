@@ -33,19 +33,16 @@ import numpy as np
 
 from ..config import to_dict
 from ..experiment import Experiment, Store, pick_best_run
-from ..sim import JUDGING_STREAM, Condition, SimParams
+from ..sim import Condition
 
 JUDGING_PAIRS = 5000
 PICKED_TARGET = 0.95
 MEDIAN_TARGET = 0.85
 PICKED_FLOOR = 0.80
-_JUDGING_DOMAIN = 26
-
-
 def judging_seed(condition: Condition) -> int:
-    """The judging pairs' seed: of the condition alone, the same for every experiment and setting."""
-    entropy = [_JUDGING_DOMAIN, *(int(round(v * 1_000_000)) for v in (condition.noise, *condition.distance))]
-    return int(np.random.SeedSequence(entropy).generate_state(1)[0])
+    """The judging pairs' seed: of the condition alone, the same for every experiment and setting
+    (``Condition.judging_seed``)."""
+    return condition.judging_seed()
 
 
 @dataclass(frozen=True)
@@ -121,14 +118,6 @@ def _mean_if_known(counts: list[int | None]) -> float | None:
     return float(np.mean(known)) if known and len(known) == len(counts) else None
 
 
-def _judged_fitness(programs: list[str], condition: Condition, sim: SimParams, pairs: int) -> np.ndarray:
-    """(programs, pairs) fitness of each program on the cell's judging pairs."""
-    from ..language import GenomeBatch, parse_program
-    from ..sim import evaluate, kernel
-
-    genomes = [parse_program(text, "program", sim.language) for text in programs]
-    trials = condition.trials(judging_seed(condition), pairs, sim, stream=JUDGING_STREAM)
-    return evaluate(GenomeBatch.from_genomes(genomes), trials, sim).measures[:, :, kernel.M_FITNESS]
 
 
 def _same_cell(definition: dict[str, Any], condition: Condition, sim: dict[str, Any]) -> bool:
@@ -140,9 +129,7 @@ def judge_cells(store: Store, experiment_id: int, experiment: Experiment,
                 pairs: int = JUDGING_PAIRS) -> list[JudgedCell]:
     """Per cell of the experiment with yardsticks and at least one finished run: its runs judged
     against the best program known for the cell in the whole store."""
-    from .. import strategies
-    from ..language import format_program
-    from ..yardsticks import CellYardsticks
+    from ..yardsticks import CellYardsticks, score
 
     sim = to_dict(experiment.sim)
     every_run = [r for r in store.runs() if r.finished]
@@ -164,11 +151,12 @@ def judge_cells(store: Store, experiment_id: int, experiment: Experiment,
         others = [r for r in every_run if _same_cell(r.definition, condition, sim)]
         candidates = ([f"tuned {b.family}" for b in baselines] + [f"run {r.id}" for r in others])
         programs = ([b.program for b in baselines] + [r.best_program for r in others]
-                    + [r.best_program for r in records] + [format_program(strategies.load("nothing"))])
-        fitness = _judged_fitness(programs, condition, experiment.sim, pairs)
+                    + [r.best_program for r in records])
+        judged = score(programs, condition.judging_trials(pairs, experiment.sim), experiment.sim)
+        fitness = judged.per_trial
         known = fitness[: len(candidates)].mean(axis=1)
         best = int(np.argmax(known))
-        evolved, nothing = fitness[len(candidates) : -1], float(fitness[-1].mean())
+        evolved, nothing = fitness[len(candidates) :], float(judged.nothing_per_trial.mean())
         margin = float(known[best]) - nothing
         means = evolved.mean(axis=1)
         if margin > 0:

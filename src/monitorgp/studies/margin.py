@@ -32,7 +32,7 @@ import numpy as np
 
 from ..experiment import Experiment, Store, pick_best_run
 from ..sim import Condition
-from ..yardsticks import CellYardsticks
+from ..yardsticks import CellYardsticks, score, share
 
 BEST_TARGET = 0.95
 MEDIAN_TARGET = 0.75
@@ -88,11 +88,8 @@ class CellMargin:
 
 
 def share_of_margin(test_fitness: float, yardsticks: CellYardsticks) -> float:
-    margin = yardsticks.best_baseline.test_fitness - yardsticks.nothing
-    # A margin of zero or less: nothing beats standing still; any program not worse is at 100%.
-    if margin <= 0:
-        return 1.0 if test_fitness >= yardsticks.nothing else 0.0
-    return (test_fitness - yardsticks.nothing) / margin
+    """A test fitness's share of the cell's best-baseline margin (yardsticks.share's rule)."""
+    return share(test_fitness, yardsticks.nothing, yardsticks.best_baseline.test_fitness)
 
 
 def share_standard_error(evolved: np.ndarray, baseline: np.ndarray, margin: float) -> float | None:
@@ -107,13 +104,9 @@ def share_standard_error(evolved: np.ndarray, baseline: np.ndarray, margin: floa
 def best_share_error(store: Store, record, yardsticks: CellYardsticks, experiment: Experiment, cell) -> float | None:
     """The standard error of one run's share, from its stored retest and the best tuned baseline
     re-simulated on the same test pairs."""
-    from ..language import GenomeBatch, parse_program
-    from ..sim import TEST_STREAM, evaluate, kernel
-
     evolved = [row["fitness"] for row in store.retest(record.id)]
-    trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim, stream=TEST_STREAM)
-    genome = parse_program(yardsticks.best_baseline.program, "best tuned baseline", experiment.sim.language)
-    baseline = evaluate(GenomeBatch.from_genomes([genome]), trials, experiment.sim, threads=1).measures[0, :, kernel.M_FITNESS]
+    trials = cell.condition.test_trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim)
+    baseline = score([yardsticks.best_baseline.program], trials, experiment.sim, threads=1).per_trial[0]
     return share_standard_error(np.array(evolved), baseline, yardsticks.best_baseline.test_fitness - yardsticks.nothing)
 
 
@@ -121,17 +114,13 @@ def judged_shares(programs: list[str], yardsticks: CellYardsticks, experiment: E
                   pairs: int = JUDGING_PAIRS) -> list[float]:
     """The share of the margin of each program, judged on ``pairs`` judging pairs of the cell:
     (program − doing nothing) / (best tuned baseline − doing nothing), all on the same pairs."""
-    from .. import strategies
-    from ..language import GenomeBatch, parse_program
-    from ..sim import JUDGING_STREAM, evaluate
+    from ..sim import JUDGING_STREAM
 
-    language = experiment.sim.language
-    genomes = [parse_program(text, "program", language) for text in programs]
-    genomes += [parse_program(yardsticks.best_baseline.program, "best tuned baseline", language),
-                strategies.load("nothing")]
+    # Judging pairs of the cell's test seed (those of `monitorgp judge` are of the condition alone,
+    # Condition.judging_trials): the shares against the best baseline in the report.
     trials = cell.condition.trials(experiment.test_seed(cell), pairs, experiment.sim, stream=JUDGING_STREAM)
-    fitness = evaluate(GenomeBatch.from_genomes(genomes), trials, experiment.sim).fitness
-    evolved, baseline, nothing = fitness[:-2], fitness[-2], fitness[-1]
+    judged = score([*programs, yardsticks.best_baseline.program], trials, experiment.sim)
+    evolved, baseline, nothing = judged.fitness[:-1], judged.fitness[-1], judged.nothing
     if baseline - nothing <= 0:  # as share_of_margin: nothing to gain, so not worse is everything
         return [1.0 if f >= nothing else 0.0 for f in evolved]
     return [float(f) for f in (evolved - nothing) / (baseline - nothing)]

@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import strategies
 from ..experiment import Experiment, Store, StoreError, pick_best_run, stored_experiment
 from ..reading import trial_measures
-from ..sim import TEST_STREAM, Condition, evaluate
+from ..sim import Condition
+from ..yardsticks import nothing_fitness as doing_nothing
 
 
 @dataclass(frozen=True)
@@ -66,15 +66,13 @@ def summarize(store: Store, experiment_id: int, experiment: Experiment) -> list[
     by_cell: dict[int, list[Any]] = {}
     for cell, _replicate, record in store.experiment_runs(experiment_id):
         by_cell.setdefault(cell, []).append(record)
-    nothing = strategies.load("nothing")
     out = []
     for cell in experiment.cells():
         records = by_cell.get(cell.index, [])
         done = [r for r in records if r.finished]
         started = sum(1 for r in records if not r.finished and store.progress(r.id) is not None)
-        test_trials = cell.condition.trials(experiment.test_seed(cell), experiment.ga.test_pairs,
-                                            experiment.sim, stream=TEST_STREAM)
-        nothing_fitness = float(evaluate(nothing, test_trials, experiment.sim).fitness[0])
+        test_trials = cell.condition.test_trials(experiment.test_seed(cell), experiment.ga.test_pairs, experiment.sim)
+        nothing_fitness = doing_nothing(test_trials, experiment.sim)
         if not done:
             out.append(CellSummary(cell.index, cell.condition, len(records), 0, started,
                                    nothing_fitness=nothing_fitness))

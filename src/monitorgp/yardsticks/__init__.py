@@ -3,7 +3,9 @@
 For a condition (w, distance range): doing nothing; the best tuned baseline of each family
 (:mod:`.baselines`); the Bayes policy of the one-dimensional reduction with bounds on its distance
 from optimal (:mod:`.bayes`); and the clairvoyant bound no program can beat (:mod:`.clairvoyant`).
-The optimum of a cell for a candidate model is :mod:`.optimum`'s tasks. :mod:`.study` (the
+The optimum of a cell for a candidate model is :mod:`.optimum`'s tasks. :mod:`.judging` is the one
+way programs are scored beside doing nothing on a condition's pairs (public: ``score``,
+``nothing_fitness``, ``share``). :mod:`.study` (the
 yardsticks of an experiment's cells, computed as side tasks and stored) is a public module,
 imported on use: ``from monitorgp.yardsticks import study``.
 """
@@ -16,8 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import strategies
-from ..sim import DEFAULT_PARAMS, Condition, Pairs, SimParams, Trials, evaluate
+from ..sim import DEFAULT_PARAMS, Condition, Pairs, SimParams, Trials
 from .baselines import (
     BESIDE_FAMILIES,
     FAMILIES,
@@ -28,6 +29,7 @@ from .baselines import (
 )
 from .bayes import BayesPolicy, Bounds, bounds, run_bayes
 from .clairvoyant import clairvoyant_bound, trial_bounds
+from .judging import Scores, nothing_fitness, score, share
 from .optimum import bayes_definition, bayes_task, optimum_definition, optimum_task
 
 #: Stream of the simulated trials on which the Bayes policy's expected value is estimated.
@@ -96,7 +98,7 @@ def cell_yardsticks(
     """Every yardstick of one condition; ``simulated`` trials estimate the Bayes policy's value;
     with ``max_commands`` the baselines are only programs that fit in a genome that long."""
     started = time.perf_counter()
-    nothing = float(evaluate(strategies.load("nothing"), test, params, threads).fitness[0])
+    nothing = nothing_fitness(test, params, threads)
     baselines = tune_all(train, test, params, condition.distance, threads, max_commands)
     policy = BayesPolicy(condition.noise, condition.distance, params)
     bayes = run_bayes(test, condition.distance, params, policy)
@@ -112,5 +114,6 @@ def cell_yardsticks(
 
 
 __all__ = ["BESIDE_FAMILIES", "FAMILIES", "ONE_DIMENSIONAL_FAMILIES", "SIMULATION_STREAM", "BayesPolicy", "Bounds",
-           "CellYardsticks", "TunedBaseline", "bayes_definition", "bayes_task", "cell_yardsticks", "clairvoyant_bound",
-           "concat", "optimum_definition", "optimum_task", "run_bayes", "study", "trial_bounds", "tune", "tune_all"]
+           "CellYardsticks", "Scores", "TunedBaseline", "bayes_definition", "bayes_task", "cell_yardsticks", "clairvoyant_bound",
+           "concat", "judging", "nothing_fitness", "optimum_definition", "optimum_task", "run_bayes", "score", "share",
+           "study", "trial_bounds", "tune", "tune_all"]

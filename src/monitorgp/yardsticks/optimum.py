@@ -18,7 +18,7 @@ import numpy as np
 from .. import strategies
 from ..config import build, to_dict
 from ..language import parse_program
-from ..sim import STORED_BASE, TEST_STREAM, Condition, SimParams, evaluate
+from ..sim import STORED_BASE, Condition, SimParams, evaluate
 from .baselines import FAMILIES, tune
 from .bayes import BayesPolicy, run_bayes
 
@@ -50,7 +50,7 @@ def optimum_task(definition: dict[str, Any], threads: int | None = 1) -> dict[st
     started = time.perf_counter()
     condition, sim = definition_params(definition)
     train = condition.trials(definition["train_seed"], definition["train_pairs"], sim)
-    test = condition.trials(definition["test_seed"], definition["test_pairs"], sim, stream=TEST_STREAM)
+    test = condition.test_trials(definition["test_seed"], definition["test_pairs"], sim)
     families = []
     for family in FAMILIES:
         tuned = tune(family, train, test, sim, condition.distance, threads)
@@ -89,7 +89,7 @@ def bayes_task(definition: dict[str, Any]) -> dict[str, Any]:
     """The Bayes policy of the one-dimensional task on the definition's test pairs, trial by trial."""
     started = time.perf_counter()
     condition, sim = definition_params(definition)
-    test = condition.trials(definition["test_seed"], definition["test_pairs"], sim, stream=TEST_STREAM)
+    test = condition.test_trials(definition["test_seed"], definition["test_pairs"], sim)
     result = run_bayes(test, condition.distance, sim, BayesPolicy(condition.noise, condition.distance, sim))
     return {"bayes": result.test_fitness, "bayes_trials": [round(float(v), 3) for v in result.trial_fitness],
             "readings": result.readings, "seconds": time.perf_counter() - started}

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..config import to_dict
 from ..experiment import Cell, Experiment, SideTask, Store
-from ..sim import TEST_STREAM, Condition
+from ..sim import Condition
 from . import SIMULATION_STREAM, CellYardsticks, cell_yardsticks
 from .optimum import BASELINES_VERSION, definition_params
 
@@ -52,7 +52,7 @@ def yardstick_task(definition: dict[str, Any]) -> dict:
     """Pure work unit: the yardsticks of one cell, as plain data."""
     condition, sim = definition_params(definition)
     train = condition.trials(definition["train_seed"], definition["train_pairs"], sim)
-    test = condition.trials(definition["test_seed"], definition["test_pairs"], sim, stream=TEST_STREAM)
+    test = condition.test_trials(definition["test_seed"], definition["test_pairs"], sim)
     simulated = condition.trials(definition["test_seed"], definition["simulated_pairs"], sim, stream=SIMULATION_STREAM)
     return cell_yardsticks(condition, train, test, sim, simulated, threads=1,
                            max_commands=definition.get("max_commands")).as_dict()
