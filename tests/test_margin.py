@@ -92,11 +92,20 @@ def test_shares_judged_on_many_fresh_pairs(atlas_store):
         assert m.judged_best_share == m.judged_shares[best]
         assert m.judged_median_share == pytest.approx(float(np.median(m.judged_shares)))
         assert m.row()["judged_best_share"] == round(m.judged_best_share, 3)
+        # the judged values the report plots: the same means, each with its standard error
+        values = m.judged_values
+        assert [mean for mean, _ in values.runs] == pytest.approx(list(fitness[:-2]))
+        assert (values.baseline[0], values.nothing[0]) == (pytest.approx(fitness[-2]), pytest.approx(fitness[-1]))
+        assert values.picked == best and all(error > 0 for _, error in values.runs + [values.baseline])
+        per_trial = evaluate(GenomeBatch.from_genomes([parse_program(records[best].best_program)]), trials,
+                             experiment.sim).measure("fitness")[0]
+        assert values.runs[best][1] == pytest.approx(np.std(per_trial, ddof=1) / np.sqrt(400))
     assert checked >= 1
     counted = verdict(margins)
     assert counted["judged_best_run_reaches"] == sum(m.judged_best_share >= 0.95 for m in margins)
     assert counted["judged_median_run_reaches"] == sum(m.judged_median_share >= 0.75 for m in margins)
-    assert all(m.judged_shares is None for m in plain) and "judged_best_run_reaches" not in verdict(plain)
+    assert all(m.judged_shares is None and m.judged_values is None for m in plain)
+    assert "judged_best_run_reaches" not in verdict(plain)
     assert "judged_best_share" not in plain[0].row()
 
 

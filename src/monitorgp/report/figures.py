@@ -89,9 +89,16 @@ def trajectories(traces, title: str, path: Path, params) -> Path:
     return path
 
 
-def yardsticks(rows: Sequence[tuple[str, Any, float | None]], path: Path) -> Path:
-    """Per cell: doing nothing, best baseline, evolved, Bayes policy and clairvoyant bound."""
-    fig, ax = plt.subplots(figsize=(7.5, 0.45 * len(rows) + 1.3))
+def yardsticks(rows: Sequence[tuple[str, Any, float | None]], path: Path, judged: Sequence[Any] | None = None) -> Path:
+    """Per cell, on the cell's test pairs: doing nothing, best baseline, evolved, Bayes policy and
+    clairvoyant bound; and, where the cells were judged (``judged``: studies.margin.JudgedValues or
+    None per row), beside it the same programs on the judging pairs, each ± one standard error, with
+    the median run. On 30 test pairs a program's mean is uncertain by tens of points in the noisy
+    cells, so the judged panel is the one to read a shortfall from."""
+    panels = 2 if judged is not None and any(j is not None for j in judged) else 1
+    fig, axes = plt.subplots(1, panels, figsize=(7.5 if panels == 1 else 12.5, 0.45 * len(rows) + 1.5),
+                             sharey=True, squeeze=False)
+    ax = axes[0][0]
     marks = [("nothing", "x", "0.5"), ("best baseline", "s", "tab:blue"), ("evolved", "o", "tab:red"),
              ("Bayes policy", "D", "tab:green"), ("clairvoyant bound", "|", "black")]
     for y_pos, (_, y, evolved) in enumerate(rows):
@@ -104,9 +111,29 @@ def yardsticks(rows: Sequence[tuple[str, Any, float | None]], path: Path) -> Pat
                            label=name if y_pos == 0 else None)
     ax.set_yticks(range(len(rows)), [r[0] for r in rows], fontsize=8)
     ax.invert_yaxis()
-    ax.set_xlabel("test fitness")
+    ax.set_xlabel("fitness on the cell's test pairs")
     ax.grid(axis="x", alpha=0.3)
-    ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=len(marks), frameon=False)
+    ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, frameon=False)
+    if panels == 2:
+        right = axes[0][1]
+        judged_marks = [("nothing", "x", "0.5"), ("best baseline", "s", "tab:blue"),
+                        ("picked run", "o", "tab:red"), ("median run", "v", "tab:orange")]
+        labelled = set()
+        for y_pos, values in enumerate(judged):
+            if values is None:
+                continue
+            picked = values.runs[values.picked]
+            points = [values.nothing, values.baseline, picked, (values.median_run, None)]
+            means = [m for m, _ in points]
+            right.plot([min(means), max(means)], [y_pos, y_pos], color="0.85", lw=1, zorder=1)
+            for (name, marker, colour), (mean, error) in zip(judged_marks, points, strict=True):
+                right.errorbar([mean], [y_pos], xerr=None if error is None else [[error], [error]], fmt=marker,
+                               color=colour, ms=6, capsize=3, zorder=3,
+                               label=None if name in labelled else name)
+                labelled.add(name)
+        right.set_xlabel("judged: fitness on 5000 fresh pairs, ± 1 s.e.")
+        right.grid(axis="x", alpha=0.3)
+        right.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI, bbox_inches="tight")
     plt.close(fig)

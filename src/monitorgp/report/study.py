@@ -53,6 +53,8 @@ class StudyAnalysis:
     share_errors: dict[int, float | None] = field(default_factory=dict)  # cell → s.e. of the best run's share
     # cell → (best run's, median run's) share of the margin judged on the judging pairs (studies.margin)
     judged: dict[int, tuple[float, float]] = field(default_factory=dict)
+    # cell → the judged fitness of doing nothing, the best baseline and each run, with errors
+    judged_values: dict[int, Any] = field(default_factory=dict)
 
     @property
     def missing(self) -> list[CellSummary]:
@@ -111,15 +113,17 @@ def analyse_study(store: Store, experiment_id: int, experiment: Experiment) -> S
     from ..yardsticks import CellYardsticks
 
     yardsticks = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
-    share_errors, judged = {}, {}
+    share_errors, judged, judged_values = {}, {}, {}
     for margin in cell_margins(store, experiment_id, experiment):
         index = next(c.index for c in cells if c.condition == margin.condition)
         share_errors[index] = margin.best_share_se
         judged[index] = (margin.judged_best_share, margin.judged_median_share)
+        if margin.judged_values is not None:
+            judged_values[index] = margin.judged_values
     design = stored_design(store)
     atlas = read_atlas(store, design) if design is not None else None
     return StudyAnalysis(experiment, cells, strategies, runs, curves, anova, note, hypotheses(runs), traces, yardsticks,
-                         atlas, share_errors, judged)
+                         atlas, share_errors, judged, judged_values)
 
 
 # ----------------------------------------------------------------------------- output
@@ -152,7 +156,8 @@ def write_figures(study: StudyAnalysis, out: Path) -> dict[str, Path]:
     if study.yardsticks:
         made["yardsticks"] = figures.yardsticks(
             [(c.condition.label(), study.yardsticks[c.index], c.test_fitness) for c in study.cells
-             if c.index in study.yardsticks], out / "yardsticks.png")
+             if c.index in study.yardsticks], out / "yardsticks.png",
+            judged=[study.judged_values.get(c.index) for c in study.cells if c.index in study.yardsticks])
     for cell in study.cells:
         if cell.index in study.traces:
             made[f"trajectories_{cell.index}"] = figures.trajectories(
@@ -276,7 +281,7 @@ def _yardstick_rows(study: StudyAnalysis) -> list[list[str]]:
 
 YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseline family best on 150 training pairs "
                   "drawn for the cell (tuned by exhaustive search over the programs a genome can express); the "
-                  "evolved program (the cell's best run); the Bayes policy of the one-dimensional reduction, at most "
+                  "evolved program (the cell's picked run, by reported fitness where it has one); the Bayes policy of the one-dimensional reduction, at most "
                   "'Bayes gap' below the Bayes-optimal policy (the distance between its simulated value and an "
                   "information-relaxation bound); and the clairvoyant bound no program can beat. The evolved share "
                   "is (evolved − nothing) / (Bayes − nothing); the margin shares are (evolved − nothing) / (best "
@@ -284,7 +289,9 @@ YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseli
                   "best baseline on the same test pairs) and the median over the cell's runs; 'judged' are the same "
                   f"two shares measured on {JUDGING_PAIRS} fresh pairs of the cell that no run or baseline saw (the "
                   "program, the best baseline and doing nothing on the same pairs: 30 test pairs cannot tell 95% of "
-                  "a small margin from 50%); train − test is the best run's training fitness minus its test fitness.")
+                  "a small margin from 50%); train − test is the best run's training fitness minus its test fitness. "
+                  "The figure's left panel is the test pairs; its right panel the same programs judged on those "
+                  "fresh pairs, each ± one standard error, with the median run: read a shortfall from the right.")
 
 
 FAMILY_HEADER = ["cell", "runs", *STRATEGY_FAMILIES]

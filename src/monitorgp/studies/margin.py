@@ -25,7 +25,7 @@ test pairs, as the criterion states it, and on the judging pairs beside it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -37,6 +37,20 @@ from ..yardsticks import CellYardsticks, score, share
 BEST_TARGET = 0.95
 MEDIAN_TARGET = 0.75
 JUDGING_PAIRS = 5000
+
+
+@dataclass(frozen=True)
+class JudgedValues:
+    """A cell's programs judged on its judging pairs: mean fitness and standard error of each."""
+
+    nothing: tuple[float, float]
+    baseline: tuple[float, float]
+    runs: list[tuple[float, float]]
+    picked: int = 0  # the index in ``runs`` of the run the cell picks
+
+    @property
+    def median_run(self) -> float:
+        return float(np.median([mean for mean, _ in self.runs]))
 
 
 @dataclass(frozen=True)
@@ -54,6 +68,9 @@ class CellMargin:
     # of the run best by training fitness (None: not judged).
     judged_shares: list[float] | None = None
     judged_best_share: float | None = None
+    # The judged fitness themselves, each with its standard error over the judging pairs: doing
+    # nothing, the best tuned baseline, and every run in replicate order (None: not judged).
+    judged_values: JudgedValues | None = None
 
     @property
     def margin(self) -> float:
@@ -112,6 +129,11 @@ def best_share_error(store: Store, record, yardsticks: CellYardsticks, experimen
 
 def judged_shares(programs: list[str], yardsticks: CellYardsticks, experiment: Experiment, cell,
                   pairs: int = JUDGING_PAIRS) -> list[float]:
+    return judged_margin(programs, yardsticks, experiment, cell, pairs)[0]
+
+
+def judged_margin(programs: list[str], yardsticks: CellYardsticks, experiment: Experiment, cell,
+                  pairs: int = JUDGING_PAIRS) -> tuple[list[float], JudgedValues]:
     """The share of the margin of each program, judged on ``pairs`` judging pairs of the cell:
     (program − doing nothing) / (best tuned baseline − doing nothing), all on the same pairs."""
     from ..sim import JUDGING_STREAM
@@ -121,9 +143,16 @@ def judged_shares(programs: list[str], yardsticks: CellYardsticks, experiment: E
     trials = cell.condition.trials(experiment.test_seed(cell), pairs, experiment.sim, stream=JUDGING_STREAM)
     judged = score([*programs, yardsticks.best_baseline.program], trials, experiment.sim)
     evolved, baseline, nothing = judged.fitness[:-1], judged.fitness[-1], judged.nothing
+
+    def error(row: np.ndarray) -> float:
+        return float(np.std(row, ddof=1) / np.sqrt(len(row))) if len(row) > 1 else 0.0
+
+    values = JudgedValues(nothing=(nothing, error(judged.nothing_per_trial)),
+                          baseline=(float(baseline), error(judged.per_trial[-1])),
+                          runs=[(float(f), error(row)) for f, row in zip(evolved, judged.per_trial[:-1], strict=True)])
     if baseline - nothing <= 0:  # as share_of_margin: nothing to gain, so not worse is everything
-        return [1.0 if f >= nothing else 0.0 for f in evolved]
-    return [float(f) for f in (evolved - nothing) / (baseline - nothing)]
+        return [1.0 if f >= nothing else 0.0 for f in evolved], values
+    return [float(f) for f in (evolved - nothing) / (baseline - nothing)], values
 
 
 def cell_margins(store: Store, experiment_id: int, experiment: Experiment,
@@ -139,14 +168,15 @@ def cell_margins(store: Store, experiment_id: int, experiment: Experiment,
         if y is None or not records:
             continue
         best = pick_best_run(records)
-        judged = (judged_shares([r.best_program for r in records], y, experiment, cell, judging_pairs)
-                  if judging_pairs else None)
+        judged, values = (judged_margin([r.best_program for r in records], y, experiment, cell, judging_pairs)
+                          if judging_pairs else (None, None))
         out.append(CellMargin(
             condition=cell.condition, nothing=y.nothing, best_baseline=y.best_baseline.test_fitness,
             best_family=y.best_baseline.family, shares=[share_of_margin(r.test_fitness, y) for r in records],
             best_share=share_of_margin(best.test_fitness, y), best_train=best.best_fitness, best_test=best.test_fitness,
             best_share_se=best_share_error(store, best, y, experiment, cell),
             judged_shares=judged, judged_best_share=None if judged is None else judged[records.index(best)],
+            judged_values=None if values is None else replace(values, picked=records.index(best)),
         ))
     return out
 
