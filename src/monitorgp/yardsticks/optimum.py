@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from .. import strategies
 from ..config import build, to_dict
 from ..language import parse_program
 from ..sim import STORED_BASE, Condition, SimParams, evaluate
 from .baselines import FAMILIES, tune
 from .bayes import BayesPolicy, run_bayes
+from .judging import score
 
 #: Bump when a family's grid or programs change: optima stored under an older version are not reused.
 BASELINES_VERSION = 2
@@ -71,7 +71,7 @@ def optimum_task(definition: dict[str, Any], threads: int | None = 1) -> dict[st
             "hits": float(measured.measure("hits")[0].mean()),
             "test_trials": [round(float(v), 3) for v in measured.measure("fitness")[0]],
         })
-    nothing = evaluate(strategies.load("nothing"), test, sim, threads).measure("fitness")[0]
+    nothing = score([], test, sim, threads).nothing_per_trial
     return {
         "families": families,
         "nothing": float(nothing.mean()),
