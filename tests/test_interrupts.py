@@ -127,3 +127,38 @@ def test_an_interrupted_evolve_says_where_its_run_stands(tmp_path):
     assert generation < 400 and generation % 5 == 0  # checkpoints every 5 generations
     assert line == (f"monitorgp: interrupted: the run is stored in {db} up to its last checkpoint (generation "
                     f"{generation}, every 5 generations); the same command resumes")
+
+
+def test_a_signal_swallowed_where_it_was_raised_is_raised_again_at_the_next_safe_point():
+    """A signal's exception can land in a weakref callback or a __del__, where Python prints
+    "Exception ignored" and goes on; the commands check again after each chunk of work."""
+    from monitorgp.cli.interrupts import Terminated, check, signals_raise
+
+    with signals_raise():
+        check()  # nothing received: nothing raised
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1)  # the handler runs here and raises
+        except Terminated:
+            pass  # as Python does in a weakref callback: swallowed
+        with pytest.raises(Terminated):
+            check()
+    check()  # outside the block nothing is pending any more
+
+
+def test_an_interrupt_swallowed_in_a_callback_prints_no_traceback_but_other_errors_do():
+    from types import SimpleNamespace
+
+    from monitorgp.cli.interrupts import Terminated, signals_raise
+
+    reported = []
+    before, sys.unraisablehook = sys.unraisablehook, reported.append
+    try:
+        with signals_raise():
+            for error in (KeyboardInterrupt(), Terminated(), ValueError("a real one")):
+                sys.unraisablehook(SimpleNamespace(exc_type=type(error), exc_value=error, exc_traceback=None,
+                                                   err_msg=None, object=None))
+        assert [type(u.exc_value) for u in reported] == [ValueError]
+        assert sys.unraisablehook == reported.append  # restored after the block
+    finally:
+        sys.unraisablehook = before

@@ -16,7 +16,7 @@ import typer
 from .. import __version__
 from . import analysis, atlas, evolution, experiments, judge, models, programs, yardsticks  # noqa: F401  (register the commands)
 from .common import UserError, app
-from .interrupts import Interrupted, sigterm_raises, status_of
+from .interrupts import Interrupted, signals_raise, status_of
 
 __all__ = ["app", "main", "run"]
 
@@ -47,7 +47,7 @@ def _fail(message: str, status: int = 2) -> int:
 def run(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status instead of exiting."""
     try:
-        with sigterm_raises():
+        with signals_raise():
             result = app(args=argv, prog_name="monitorgp", standalone_mode=False)
     except UserError as exc:
         return _fail(str(exc))

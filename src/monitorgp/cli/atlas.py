@@ -17,7 +17,7 @@ from rich.progress import (
 
 from .common import UserError, app
 from .inputs import DIRECTORY
-from .interrupts import resumable, running
+from .interrupts import check, resumable, running
 from .store import (
     CHECKPOINT_OPTION,
     LISTEN_OPTION,
@@ -59,6 +59,7 @@ def atlas(
     done: list[int] = [0, 0]  # units finished, of all
 
     def progress(p) -> None:
+        check()  # an interrupt lost where it was first raised
         done[:] = [p.done, p.total]
         bar.update(task, completed=p.done, total=p.total)
 

@@ -32,7 +32,7 @@ from .common import (
     seed_option,
 )
 from .inputs import WORKERS, Distances, Integer, OneOf, condition
-from .interrupts import resumable
+from .interrupts import check, resumable
 from .store import CHECKPOINT_OPTION, db_option
 
 #: --population, --max-generations, --stagnation: positive here, bounded by the GA's own checks.
@@ -90,7 +90,11 @@ def evolve(
     with store, resumable(stored), _EvolutionDisplay(console, ga, spec.condition, seed,
                                                      enabled=not as_json) as display:
         try:
-            record = run_stored(store, spec, checkpoint_every, display.generation, display.resumed, threads)
+            def generation(state, row) -> None:
+                check()  # an interrupt lost where it was first raised
+                display.generation(state, row)
+
+            record = run_stored(store, spec, checkpoint_every, generation, display.resumed, threads)
         except StoreError as exc:
             raise UserError(str(exc)) from None
     _print_result(record, spec, db, as_json)

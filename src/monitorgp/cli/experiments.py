@@ -15,7 +15,7 @@ from rich.text import Text
 
 from .common import UserError, app, command_count
 from .inputs import DIRECTORY, EXPERIMENT, OneOf
-from .interrupts import resumable, running
+from .interrupts import check, resumable, running
 from .store import (
     CHECKPOINT_OPTION,
     DB_OPTION,
@@ -145,7 +145,11 @@ def run_experiment_command(spec: str, db: Path, workers: int | None, scheduler: 
                 def side(experiment_id: int) -> list:
                     # the report traces programs: its compiled code, built on a worker at the end
                     return yardsticks(experiment_id) + [tracer_warm_up()]
-            experiment_id = run_experiment(store, experiment, executor, checkpoint_every, display.update, side)
+            def update(progress) -> None:
+                check()  # an interrupt lost where it was first raised
+                display.update(progress)
+
+            experiment_id = run_experiment(store, experiment, executor, checkpoint_every, update, side)
     except StoreError as exc:
         store.close()
         raise UserError(str(exc)) from None

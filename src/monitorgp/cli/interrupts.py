@@ -1,17 +1,23 @@
 """Ctrl-C and SIGTERM: the command ends in one line saying what is stored and that the same
 command resumes, with the shell's status for the signal (130 for SIGINT, 143 for SIGTERM).
 
-SIGTERM is turned into an exception in the main thread, as Python already does for SIGINT, so
-both unwind the same way: the workers are stopped (they ignore the signals themselves, see
+Both signals become an exception in the main thread (SIGTERM as :class:`Terminated`), so both
+unwind the same way: the workers are stopped (they ignore the signals themselves, see
 experiment.executors), every store is closed with what it holds, and the top of the command line
 prints the line. Nothing half-written is kept: a run's progress is stored at its checkpoints,
 each in one transaction.
+
+An exception raised by a signal handler can land where Python swallows it (a weakref callback,
+a ``__del__``: "Exception ignored in …"). So the handler also records the signal, and the
+commands call :func:`check` at safe points (after each chunk of work, each generation), which
+raises it again if it was lost.
 """
 
 from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterator
 
@@ -36,22 +42,53 @@ def status_of(exc: BaseException) -> int:
     return SIGTERM_STATUS if isinstance(exc, Terminated) else SIGINT_STATUS
 
 
-def _raise_terminated(signum, frame) -> None:
-    raise Terminated()
+_received: list[int] = []  # the signals received within signals_raise(), in order
+
+
+def _interrupt(signum: int) -> KeyboardInterrupt:
+    return Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _raise(signum, frame) -> None:
+    _received.append(signum)
+    raise _interrupt(signum)
+
+
+def check() -> None:
+    """Raise the interrupt of a signal received, if one was (it may have been swallowed where it
+    was first raised)."""
+    if _received:
+        raise _interrupt(_received[-1])
 
 
 @contextlib.contextmanager
-def sigterm_raises() -> Iterator[None]:
-    """Within the block, SIGTERM raises :class:`Terminated` (main thread only; the handler before
-    is restored after)."""
+def signals_raise() -> Iterator[None]:
+    """Within the block, SIGINT raises KeyboardInterrupt and SIGTERM :class:`Terminated`, each
+    recorded for :func:`check` (main thread only; the handlers before are restored after). A
+    SIGINT ignored when the command started (a job started in the background) stays ignored."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    before = signal.signal(signal.SIGTERM, _raise_terminated)
+    _received.clear()
+    signals = [signal.SIGTERM]
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signals.append(signal.SIGINT)
+    before = {s: signal.signal(s, _raise) for s in signals}
+    hook = sys.unraisablehook
+
+    def quiet(unraisable) -> None:
+        # An interrupt swallowed in a callback is raised again by check(): no traceback for it.
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            hook(unraisable)
+
+    sys.unraisablehook = quiet
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, before)
+        sys.unraisablehook = hook
+        for s, handler in before.items():
+            signal.signal(s, handler)
+        _received.clear()
 
 
 @contextlib.contextmanager
