@@ -1146,6 +1146,20 @@ def test_with_fitness_memory_a_survivors_fitness_is_its_mean_over_every_draw_it_
     assert [r.deterministic() for r in plain.logbook] != [r.deterministic() for r in result.logbook]
 
 
+def _race_the_first_offspring(scorer: Scorer):
+    """The first offspring of a run, raced against its initial elite: (commands, pointers, cutoff,
+    the raced scores, what racing spent)."""
+    from monitorgp.evolve.loop import breed
+
+    state, _ = initial_state(scorer)
+    offspring = breed(scorer.params, scorer.sim.language, state, np.random.default_rng(3))
+    commands, pointers = offspring.commands, offspring.pointers
+    cutoff = float(np.sort(state.fitness)[-scorer.params.elite_count])
+    mark = scorer.mark()
+    raced = scorer.raced(commands, pointers, cutoff)
+    return commands, pointers, cutoff, raced, scorer.since(mark)
+
+
 def test_racing_scores_a_clear_loser_on_the_first_pairs_only_and_the_rest_on_every_pair():
     params = replace(CALIBRATED, population=60, max_generations=12, training_pairs=24, race_pairs=8,
                      final_selection_pairs=0)
@@ -1154,15 +1168,7 @@ def test_racing_scores_a_clear_loser_on_the_first_pairs_only_and_the_rest_on_eve
     fixed = scorer.fixed_trials()
     assert np.array_equal(np.concatenate([head.normals, tail.normals]), fixed.normals)
     assert np.array_equal(np.concatenate([head.pairs.start_x, tail.pairs.start_x]), fixed.pairs.start_x)
-    from monitorgp.evolve.loop import breed
-
-    state, _ = initial_state(scorer)
-    offspring = breed(params, scorer.sim.language, state, np.random.default_rng(3))
-    commands, pointers = offspring.commands, offspring.pointers
-    cutoff = float(np.sort(state.fitness)[-params.elite_count])
-    mark = scorer.mark()
-    raced = scorer.raced(commands, pointers, cutoff)
-    evaluated, simulated, _ = scorer.since(mark)
+    commands, pointers, cutoff, raced, (evaluated, simulated, _) = _race_the_first_offspring(scorer)
     whole = scorer.training_fitness(commands, pointers, fixed)
     first = scorer.training_fitness(commands, pointers, head)
     went_on = np.isclose(raced.fitness, whole, rtol=0, atol=1e-9)
@@ -1254,15 +1260,7 @@ def test_a_doubling_race_stops_a_genome_where_it_falls_short_and_scores_the_rest
     for t in parts:
         cells = np.floor((t.pairs.start_distance - lo) / (hi - lo) * len(t)).astype(int)
         assert sorted(cells.tolist()) == list(range(len(t)))
-    from monitorgp.evolve.loop import breed
-
-    state, _ = initial_state(scorer)
-    offspring = breed(params, scorer.sim.language, state, np.random.default_rng(3))
-    commands, pointers = offspring.commands, offspring.pointers
-    cutoff = float(np.sort(state.fitness)[-params.elite_count])
-    mark = scorer.mark()
-    raced = scorer.raced(commands, pointers, cutoff)
-    _, simulated, _ = scorer.since(mark)
+    commands, pointers, cutoff, raced, (_, simulated, _) = _race_the_first_offspring(scorer)
     rewards = np.concatenate([scorer.trial_rewards(scorer._evaluate(commands, pointers, t, scorer.training_sim))
                               for t in parts], axis=1)
     bounds = np.cumsum([len(t) for t in parts])
