@@ -69,7 +69,7 @@ def evolve(
 
     Docs: docs/evolution.md.
     """
-    from ..experiment import RunSpec, Store, StoreError, run_stored
+    from ..experiment import RunSpec, Store, StoreError, definition_key, run_stored
 
     ga, sim = _parameters(ga_settings, config, sets, model, {"--population": ("population", population),
                                                             "--max-generations": ("max_generations", max_generations),
@@ -82,7 +82,8 @@ def evolve(
     console = Console(stderr=True, highlight=False)
 
     def stored() -> str:
-        progress = store.progress(store.start_run(spec.definition()).id)
+        record = store.run(definition_key(spec.definition()))  # read only: nothing is written here
+        progress = None if record is None else store.progress(record.id)
         where = "no generation yet" if progress is None else f"generation {progress[0]}"
         return (f"the run is stored in {db} up to its last checkpoint ({where}, every {checkpoint_every} "
                 "generations); the same command resumes")

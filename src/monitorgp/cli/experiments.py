@@ -164,7 +164,7 @@ def runs_stored(db: Path, experiment) -> str:
     the count is what a resume will find), and how to go on."""
     from ..experiment import Store, StoreError
 
-    total = sum(1 for _ in experiment.runs())
+    total = len(experiment.runs())
     try:
         with Store.open(db, create=False, readonly=True) as store:
             found = [e for e in store.experiments() if e["name"] == experiment.name]
@@ -211,7 +211,7 @@ def presets() -> None:
 
     for name in preset_names():
         design = load_preset(name)
-        runs = sum(1 for _ in design.runs())
+        runs = len(design.runs())
         typer.echo(f"{name:<17} {runs:>4} runs  {design.description}")
 
 
