@@ -162,3 +162,23 @@ def test_an_interrupt_swallowed_in_a_callback_prints_no_traceback_but_other_erro
         assert sys.unraisablehook == reported.append  # restored after the block
     finally:
         sys.unraisablehook = before
+
+
+def test_a_local_cluster_started_beside_another_prints_no_port_warning():
+    """Its scheduler's HTTP endpoints move to another port when 8787 is taken, with a UserWarning
+    that would be one more line on stderr."""
+    import contextlib
+    import socket
+    import warnings
+
+    from monitorgp.experiment import DaskExecutor
+
+    with contextlib.ExitStack() as stack:
+        holder = stack.enter_context(socket.socket())
+        with contextlib.suppress(OSError):  # taken already (another cluster): taken either way
+            holder.bind(("", 8787))
+            holder.listen()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            DaskExecutor("local", 1).close()
+    assert not [w for w in caught if "already in use" in str(w.message)]

@@ -15,6 +15,7 @@ import os
 import signal
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -143,7 +144,10 @@ class DaskExecutor:
                 # The workers start with SIGINT ignored (a disposition a new process inherits), so
                 # Ctrl-C reaches only this process, which stops them: each would print its own
                 # traceback otherwise.
-                with _sigint_ignored():
+                # Its scheduler's HTTP endpoints take port 8787 if free, else another one with a
+                # UserWarning: a line the user need not see (no dashboard is served).
+                with _sigint_ignored(), warnings.catch_warnings():
+                    warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
                     self.cluster = LocalCluster(
                         n_workers=workers, threads_per_worker=1, processes=True, host=host,
                         dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR,
