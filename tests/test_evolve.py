@@ -1284,3 +1284,35 @@ def test_a_doubling_race_stops_a_genome_where_it_falls_short_and_scores_the_rest
     assert (rest.best_genome, rest.state.trials) == (result.best_genome, result.state.trials)
     once = evolve(CONDITION, 11, replace(params, race_doubling=False))
     assert once.state.trials > result.state.trials
+
+
+def test_the_champion_cache_gives_the_same_run_for_fewer_trials_and_resumes_exactly():
+    params = replace(CALIBRATED, population=60, max_generations=16, training_pairs=24, race_pairs=8,
+                     training_noise="resample", resample_interval=4, race_resampled=True)
+    cached = replace(params, champion_cache=True)
+    plain = evolve(CONDITION, 12, params, threads=1)
+    result = evolve(CONDITION, 12, cached, threads=2)
+    # the same search, the same champions, the same final choice: only what scoring spent differs
+    assert [r.best_so_far for r in result.logbook] == [r.best_so_far for r in plain.logbook]
+    assert [r.best for r in result.logbook] == [r.best for r in plain.logbook]
+    assert (result.best_genome, result.best_fitness) == (plain.best_genome, plain.best_fitness)
+    assert np.array_equal(result.state.fitness, plain.state.fitness)
+    saved = result.state.trials
+    assert saved < plain.state.trials
+    # each generation's pool scored on the fixed trials without the cache; with it, fewer
+    generations = len(plain.logbook)
+    assert plain.state.trials - saved <= generations * CHAMPION_POOL * params.training_pairs
+    # the cache holds behaviours with their true fixed-trial fitness, the last pool first
+    state = result.state
+    scorer = Scorer(CONDITION, 12, cached)
+    truth = scorer.training_fitness(state.champion_commands, state.champion_pointers, scorer.fixed_trials())
+    assert np.array_equal(truth, state.champion_fitness)
+    assert len(set(scorer.keys_of(state.champion_commands, state.champion_pointers))) == len(state.champion_fitness)
+    # a kill and a resume (through the checkpoint's bytes) count the same trials as the whole run
+    piece = evolve(CONDITION, 12, cached, max_new_generations=7, threads=1)
+    rest = evolve(CONDITION, 12, cached, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=2)
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
+    assert (rest.best_genome, rest.state.trials) == (result.best_genome, result.state.trials)
+    assert np.array_equal(rest.state.champion_fitness, state.champion_fitness)
+    # fixed noise keeps no cache
+    assert evolve(CONDITION, 12, replace(cached, training_noise="fixed", max_generations=2)).state.champion_fitness is None

@@ -71,7 +71,7 @@ STORED_BEFORE = {
     "tournament_size": 2, "mutation_rate": 1 / 500, "crossover_rate": 0.1, "rate_growth": 50.0,
     "max_mutation_rate": 1 / 30, "max_crossover_rate": 0.5, "stagnation_limit": 120, "max_generations": 1000,
     "training_pairs": 15, "test_pairs": 30, "training_noise": "fixed", "resample_interval": 1, "fitness_memory": False,
-    "training_strata": False, "race_pairs": 0, "race_resampled": False, "race_doubling": False,
+    "training_strata": False, "race_pairs": 0, "race_resampled": False, "race_doubling": False, "champion_cache": False,
     "replace_weight": 1.0, "operand_weight": 1.0, "pointer_weight": 1.0, "opcode_weight": 0.0,
     "insert_weight": 0.0, "delete_weight": 0.0, "duplicate_weight": 0.0, "transpose_weight": 0.0, "unroll_weight": 0.0,
     "insertion_room": "last", "pointer_ends": "wrap", "initial_nop_share": 1 / 11,

@@ -25,7 +25,7 @@ from ..sim import DEFAULT_PARAMS, Condition, SimParams
 from .archive import Archive
 from .operators import crossover, initial_population, mutate, tournament
 from .params import DEFAULT_GA, GAParams
-from .scoring import Offspring, Scored, Scorer, Spent
+from .scoring import Champion, Offspring, Scored, Scorer, Spent
 from .state import GAState, LogRow
 
 _GA_DOMAIN = 3
@@ -42,7 +42,8 @@ def initial_state(scorer: Scorer) -> tuple[GAState, LogRow]:
     commands, pointers = initial_population(generation_rng(scorer.seed, 0), p.population, p.genome_length,
                                             scorer.sim.language, p.command_distribution)
     scored = scorer.population(commands, pointers, 0)
-    best, best_fitness = scorer.champion(commands, pointers, scored.fitness)
+    champion = scorer.champion(commands, pointers, scored.fitness)
+    best, best_fitness = champion.index, champion.fitness
     spent = scorer.since(mark)
     state = GAState(
         generation=0, commands=commands, pointers=pointers, fitness=scored.fitness,
@@ -50,7 +51,7 @@ def initial_state(scorer: Scorer) -> tuple[GAState, LogRow]:
         best_commands=commands[best].copy(), best_pointers=pointers[best].copy(),
         best_fitness=best_fitness, best_generation=0, stagnation=0, evaluations=spent.evaluations,
         trials=spent.trials, executed_commands=spent.commands,
-        **_archive_fields(p, None, commands, pointers, scored), **_memory(p, scored),
+        **_archive_fields(p, None, commands, pointers, scored), **_memory(p, scored), **champion.cache,
     )
     return state, _row(state, p, spent.evaluations, time.perf_counter() - started, 0)
 
@@ -61,17 +62,18 @@ def next_generation(scorer: Scorer, state: GAState) -> tuple[GAState, LogRow]:
     g = state.generation + 1
     offspring = breed(scorer.params, scorer.sim.language, state, generation_rng(scorer.seed, g))
     scored = scorer.offspring(state, offspring, g)
-    best, best_fitness = scorer.champion(offspring.commands, offspring.pointers, scored.fitness)
+    champion = scorer.champion(offspring.commands, offspring.pointers, scored.fitness, state)
     spent = scorer.since(mark)
-    new = successor(scorer.params, state, offspring, scored, best, best_fitness, spent)
+    new = successor(scorer.params, state, offspring, scored, champion, spent)
     return new, _row(new, scorer.params, spent.evaluations, time.perf_counter() - started, state.stagnation)
 
 
-def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Scored, best: int,
-              best_fitness: float, spent: Spent) -> GAState:
+def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Scored, champion: Champion,
+              spent: Spent) -> GAState:
     """The state after ``state``: the scored offspring, the best so far (replaced only by a strictly
-    better champion), the stagnation count, what scoring ``spent`` and the archive brought up to
-    date."""
+    better champion), the stagnation count, what scoring ``spent``, the archive and the champion
+    cache brought up to date."""
+    best, best_fitness = champion.index, champion.fitness
     improved = best_fitness > state.best_fitness
     commands, pointers = offspring.commands, offspring.pointers
     return GAState(
@@ -85,6 +87,7 @@ def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Sc
         evaluations=state.evaluations + spent.evaluations, trials=state.trials + spent.trials,
         executed_commands=_more(state.executed_commands, spent),
         **_archive_fields(params, state.archive, commands, pointers, scored), **_memory(params, scored),
+        **champion.cache,
     )
 
 

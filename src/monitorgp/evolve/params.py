@@ -177,6 +177,10 @@ TABLE: tuple[Parameter, ...] = (
                  "again and raced again after each doubling (15, 30, 60, … then the rest), so that one only "
                  "a little short of the cut stops halfway; false: after the first pairs, on all the rest",
                  boolean, neutral=False),
+    _added_later("champion_cache", (False, False, False, False, False, False),
+                 "with resampled noise, the champion pool's fitness on the fixed training trials is kept by "
+                 "behaviour, so a member of the last pools is not scored there again (the same results, fewer "
+                 "trials); false: the pool is scored every generation", boolean, neutral=False),
     Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
               stored=1.0),
     Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
@@ -289,6 +293,7 @@ class GAParams:
     race_pairs: int = _field("race_pairs")
     race_resampled: bool = _field("race_resampled")
     race_doubling: bool = _field("race_doubling")
+    champion_cache: bool = _field("champion_cache")
     replace_weight: float = _field("replace_weight")
     operand_weight: float = _field("operand_weight")
     pointer_weight: float = _field("pointer_weight")

@@ -48,6 +48,9 @@ from .state import GAState
 RESAMPLE_BASE = 1_000_000
 #: In "resample" mode, how many of a generation's best are re-scored on the fixed training trials.
 CHAMPION_POOL = 8
+#: With GAParams.champion_cache, how many behaviours of the last champion pools keep their score
+#: on the fixed training trials: the elite persists, so the pool changes slowly.
+CHAMPIONS_KEPT = 4 * CHAMPION_POOL
 
 #: Training trial sets kept by this process, the most recently used last: a run resumed from a
 #: checkpoint (every few generations, in whichever worker) scores on the same trials, and drawing
@@ -401,18 +404,59 @@ class Scorer:
         """Keys equal exactly for genomes that run the same commands (language.behaviour_keys)."""
         return behaviour_keys(GenomeBatch.uniform(commands, pointers), self.sim.language)
 
-    def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray) -> tuple[int, float]:
-        """(index, training fitness) of a generation's best individual.
+    def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray,
+                 known: GAState | None = None) -> Champion:
+        """A generation's best individual, its training fitness, and the champion cache after it.
 
         Under fixed noise that is the best of ``fitness``. When the noise is resampled, the best
         of one generation's draw is partly luck (the winner's curse); so the CHAMPION_POOL best
         of the draw are scored on the run's fixed training trials (noise stream 0) and the best
         there is the champion: "training fitness" always means fitness on the fixed trials.
+        With GAParams.champion_cache a pool member that behaves as one of ``known``'s cache takes
+        its score from there (the evaluator is pure: the same number it would compute), so only
+        new behaviours are scored.
         """
         if self.params.training_noise == "fixed":
             best = int(np.argmax(fitness))
-            return best, float(fitness[best])
+            return Champion(best, float(fitness[best]), {})
         pool = np.argsort(-fitness, kind="stable")[:CHAMPION_POOL]
-        fixed = self.training_fitness(commands[pool], pointers[pool], self.fixed_trials())
+        if not self.params.champion_cache:
+            fixed = self.training_fitness(commands[pool], pointers[pool], self.fixed_trials())
+            best = int(np.argmax(fixed))
+            return Champion(int(pool[best]), float(fixed[best]), {})
+        cached = self._champion_cache(known)
+        keys = self.keys_of(commands[pool], pointers[pool])
+        new: dict[bytes, int] = {}  # behaviour not in the cache -> its first pool member
+        for k, key in enumerate(keys):
+            if key not in cached and key not in new:
+                new[key] = k
+        if new:
+            rows = pool[list(new.values())]
+            scores = self.training_fitness(commands[rows], pointers[rows], self.fixed_trials())
+            for key, row, score in zip(new, rows.tolist(), scores.tolist(), strict=True):
+                cached[key] = (commands[row], pointers[row], score)
+        fixed = np.array([cached[key][2] for key in keys])
         best = int(np.argmax(fixed))
-        return int(pool[best]), float(fixed[best])
+        # The pool's behaviours first, then the older ones, as many as are kept.
+        order = list(dict.fromkeys(keys)) + [key for key in cached if key not in set(keys)]
+        kept = [cached[key] for key in order[:CHAMPIONS_KEPT]]
+        fields = {"champion_commands": np.stack([c for c, _, _ in kept]),
+                  "champion_pointers": np.stack([p for _, p, _ in kept]),
+                  "champion_fitness": np.array([f for _, _, f in kept], dtype=float)}
+        return Champion(int(pool[best]), float(fixed[best]), fields)
+
+    def _champion_cache(self, state: GAState | None) -> dict[bytes, tuple[np.ndarray, np.ndarray, float]]:
+        """Behaviour -> (commands, pointers, fixed-trial fitness) of a state's champion cache, in order."""
+        if state is None or state.champion_fitness is None:
+            return {}
+        keys = self.keys_of(state.champion_commands, state.champion_pointers)
+        return {key: (c, p, f) for key, c, p, f in zip(keys, state.champion_commands, state.champion_pointers,
+                                                       state.champion_fitness.tolist(), strict=True)}
+
+
+class Champion(NamedTuple):
+    """A generation's best individual and what the champion cache holds after it."""
+
+    index: int  # in the population
+    fitness: float  # training fitness (on the fixed trials)
+    cache: dict  # the GAState fields of the champion cache (empty when none is kept)

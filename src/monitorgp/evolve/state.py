@@ -48,6 +48,12 @@ class GAState:
     # (population,) draws of training noise each member's fitness averages: kept only with
     # GAParams.fitness_memory (None: every fitness is one draw's).
     draws: np.ndarray | None = None
+    # Genomes whose fitness on the fixed training trials is known, with it: with resampled noise
+    # and GAParams.champion_cache, the champion pools of the last generations (the most recent
+    # first), so that a pool member met again is not scored again. None: no cache kept.
+    champion_commands: np.ndarray | None = None
+    champion_pointers: np.ndarray | None = None
+    champion_fitness: np.ndarray | None = None
     # Trials simulated so far: each scoring's genomes × the trials it was scored on, every scoring
     # counted (the cost no machine's speed changes). A checkpoint written before it existed
     # reads back as 0 and counts from there.
@@ -82,8 +88,10 @@ class GAState:
         return Archive(self.archive_commands, self.archive_pointers, self.archive_fitness)
 
     _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers", "reading_driven", "cells",
-               "archive_commands", "archive_pointers", "archive_fitness", "draws")
-    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness", "draws")
+               "archive_commands", "archive_pointers", "archive_fitness", "draws", "champion_commands", "champion_pointers",
+               "champion_fitness")
+    _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness", "draws",
+                 "champion_commands", "champion_pointers", "champion_fitness")
     #: What checkpoints of removed levers (evolve.params.REMOVED_LEVERS) held: a scalar that must
     #: have its neutral value (shaping never ended), an array that must be absent (no lexicase).
     _REMOVED_SCALARS = {"shaping_ended": False}
