@@ -182,3 +182,36 @@ def test_a_local_cluster_started_beside_another_prints_no_port_warning():
             warnings.simplefilter("always")
             DaskExecutor("local", 1).close()
     assert not [w for w in caught if "already in use" in str(w.message)]
+
+
+def test_a_dask_sync_interrupted_before_it_starts_logs_no_traceback_but_other_errors_do():
+    """distributed's sync(), interrupted before its coroutine has bound its future, logs the
+    NameError of its cancel callback from the event loop: a traceback beside the one line."""
+    import logging
+
+    from monitorgp.experiment import DaskExecutor
+
+    def unbound_future():
+        future: object
+
+        def cancel():
+            return future  # noqa: F821 - read before it is bound, as distributed's cancel does
+
+        return cancel
+
+    try:
+        unbound_future()()
+    except NameError as exc:
+        upstream = exc
+    DaskExecutor("local", 1).close()
+    logger, records = logging.getLogger("tornado.application"), []
+    handler = logging.Handler()
+    handler.emit = records.append
+    logger.addHandler(handler)
+    try:
+        for error in (upstream, NameError("name 'x' is not defined"), ValueError("a real one")):
+            logger.error("Exception in callback", exc_info=(type(error), error, None))
+    finally:
+        logger.removeHandler(handler)
+    assert [type(r.exc_info[1]) for r in records] == [NameError, ValueError]
+    assert "'x'" in str(records[0].exc_info[1])

@@ -124,6 +124,26 @@ def _sigint_ignored():
         signal.signal(signal.SIGINT, before)
 
 
+class _InterruptedSyncFilter(logging.Filter):
+    """Drops the one error distributed's ``sync`` logs when Ctrl-C lands before its coroutine has
+    started: its cancel callback then reads a variable not yet bound and the event loop logs a
+    NameError traceback (distributed 2026.11), a second message beside the interrupt's one line.
+    Every other record passes."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        error = record.exc_info[1] if record.exc_info else None
+        return not (isinstance(error, NameError) and "free variable 'future'" in str(error))
+
+
+_INTERRUPTED_SYNC = _InterruptedSyncFilter()
+
+
+def _quiet_interrupted_sync() -> None:
+    logger = logging.getLogger("tornado.application")
+    if _INTERRUPTED_SYNC not in logger.filters:
+        logger.addFilter(_INTERRUPTED_SYNC)
+
+
 class DaskExecutor:
     """A Dask distributed cluster: an existing scheduler's address, or ``"local"``.
 
@@ -139,6 +159,7 @@ class DaskExecutor:
         except ImportError:  # pragma: no cover - dask is a dependency
             raise ExecutorError("dask.distributed is not installed") from None
         self.cluster = None
+        _quiet_interrupted_sync()
         try:
             if address == "local":
                 # The workers start with SIGINT ignored (a disposition a new process inherits), so
