@@ -438,7 +438,8 @@ class Scorer:
         fixed = np.array([cached[key][2] for key in keys])
         best = int(np.argmax(fixed))
         # The pool's behaviours first, then the older ones, as many as are kept.
-        order = list(dict.fromkeys(keys)) + [key for key in cached if key not in set(keys)]
+        in_pool = dict.fromkeys(keys)
+        order = list(in_pool) + [key for key in cached if key not in in_pool]
         kept = [cached[key] for key in order[:CHAMPIONS_KEPT]]
         fields = {"champion_commands": np.stack([c for c, _, _ in kept]),
                   "champion_pointers": np.stack([p for _, p, _ in kept]),
