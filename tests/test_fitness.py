@@ -58,6 +58,42 @@ def test_the_gas_training_reward_is_the_rule_with_a_shaped_closeness():
     assert np.array_equal(tail.model_fitness(batch.commands, batch.pointers, trials), result.fitness)
 
 
+def test_a_straight_tail_is_the_models_closeness_within_the_join_and_a_line_beyond_it():
+    condition = Condition(0.2, (2.0, 10.0))
+    batch = random_batch(np.random.default_rng(4), 200, 30)
+    params = replace(CALIBRATED, training_tail_weight=0.0, training_tail_slope=0.04, training_tail_join=3.0,
+                     training_pairs=20)
+    scorer = Scorer(condition, 1, params)
+    trials = scorer.fixed_trials()
+    assert scorer.training_sim == DEFAULT_PARAMS  # the evaluator runs the model; the reward reshapes
+    result = evaluate(batch, trials, DEFAULT_PARAMS)
+    d, e, h = (result.measure(m) for m in ("final_distance", "energy", "hits"))
+    near = d <= 3.0
+    assert near.any() and (~near).any() and (d > 3.0 + math.exp(-3.0) / 0.04).any()  # beyond where the line is 0
+    line = math.exp(-3.0) - 0.04 * (d - 3.0)
+    shaped = np.where(near, np.exp(-d), line)
+    rewards = scorer.trial_rewards(result)
+    assert np.allclose(rewards, trial_fitness(d, e, h, DEFAULT_PARAMS, shaped), rtol=0, atol=1e-9)
+    # within the join the model's own fitness; far away below the model's (a negative closeness)
+    assert np.allclose(rewards[near], result.measure("fitness")[near], rtol=0, atol=1e-9)
+    far = d > 3.0 + math.exp(-3.0) / 0.04
+    assert (rewards[far] < result.measure("fitness")[far]).all()
+    # every 0.1 nearer beyond the join pays 0.04 · 500 · 0.1 = 2 points, more than a MOVE's 0.5
+    assert np.allclose(np.diff(trial_fitness(np.array([9.0, 8.9, 8.8]), 0.0, 0, DEFAULT_PARAMS,
+                                             math.exp(-3.0) - 0.04 * (np.array([9.0, 8.9, 8.8]) - 3.0))), 2.0)
+    assert np.array_equal(scorer.training_fitness(batch.commands, batch.pointers, trials), rewards.mean(axis=1))
+    # with the exponential tail as well, the higher of the two counts
+    both = Scorer(condition, 1, replace(params, training_tail_weight=0.5))
+    tail = 0.5 * np.exp(-d / 3.0)
+    expected = np.maximum(np.maximum(np.exp(-d), tail), line)
+    assert np.allclose(both.trial_rewards(result), trial_fitness(d, e, h, DEFAULT_PARAMS, expected), rtol=0, atol=1e-9)
+    # the model's fitness, the retest's, is untouched
+    assert np.array_equal(scorer.model_fitness(batch.commands, batch.pointers, trials), result.fitness)
+    for bad in ({"training_tail_slope": -0.1}, {"training_tail_slope": 1.5}, {"training_tail_join": 0.0}):
+        with pytest.raises(ValueError):
+            replace(params, **bad)
+
+
 @pytest.mark.parametrize("sim", [DEFAULT_PARAMS, ODD], ids=["default", "odd"])
 def test_the_clairvoyant_bounds_are_the_rule_at_the_best_number_of_moves(sim):
     for distance in (0.35, 1.0, 2.71, 6.0, 13.3):

@@ -226,6 +226,15 @@ TABLE: tuple[Parameter, ...] = (
                  "a > 0: the flatter reward only as a tail, closeness · max(exp(−d/model scale), a · exp(−d/"
                  "training_closeness_scale)), so the trade of the last steps against their energy stays the "
                  "model's (0: the flatter reward everywhere)", PROBABILITY, neutral=0.0),
+    _added_later("training_tail_slope", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                 "g > 0: a straight tail: within j = training_tail_join of the goal the model's closeness "
+                 "exp(−d/model scale), beyond it exp(−j/model scale) − g·(d − j), below zero far enough, so that "
+                 "every step nearer pays g · closeness_reward · step_length however far the start while the trade "
+                 "near the goal stays the model's (0: none; with training_tail_weight > 0 the higher of the two "
+                 "tails)", PROBABILITY, neutral=0.0),
+    _added_later("training_tail_join", (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
+                 "where the straight tail (training_tail_slope) leaves the model's reward: the distance from the "
+                 "goal within which the reward is the model's", positive, neutral=2.0),
     Parameter("final_selection_pairs", (0, 300, 300, 300, 300, 300),
               "at the end, the run's result is the best of its final elite on this many pairs of its training "
               "stream, by the model's fitness (0: the best by training fitness)", at_least(0, MAX_PAIRS), stored=0),
@@ -309,6 +318,8 @@ class GAParams:
     eva3_share: float = _field("eva3_share")
     training_closeness_scale: float | None = _field("training_closeness_scale")
     training_tail_weight: float = _field("training_tail_weight")
+    training_tail_slope: float = _field("training_tail_slope")
+    training_tail_join: float = _field("training_tail_join")
     final_selection_pairs: int = _field("final_selection_pairs")
     final_selection_rounds: int = _field("final_selection_rounds")
     final_selection_unseen: bool = _field("final_selection_unseen")

@@ -6,7 +6,7 @@ final choice — is scored by a :class:`Scorer`. It owns what scoring needs and 
 * the trials: the run's training pairs (with fixed noise, or a fresh draw every few generations)
   and the final selection's pairs, each built once;
 * the training reward: the model's fitness, or the shaped one the GA trains on
-  (``training_closeness_scale``, ``training_tail_weight``), by the model's rule
+  (``training_closeness_scale``, ``training_tail_weight``, ``training_tail_slope``), by the model's rule
   (:func:`monitorgp.sim.trial_fitness`);
 * the behaviour cache: under unchanged noise a genome that runs the same commands as one already
   scored takes its score instead of being evaluated again;
@@ -219,9 +219,16 @@ class Scorer:
         """The model the evaluator runs for training: with the flatter reward everywhere the
         evaluator computes it; with a shaped tail it runs the model and :meth:`reward` reshapes."""
         scale = self.params.training_closeness_scale
-        if scale is None or self.params.training_tail_weight > 0:
+        if scale is None or self._shaped:
             return self.sim
         return replace(self.sim, closeness_scale=scale)
+
+    @property
+    def _shaped(self) -> bool:
+        """Whether :meth:`reward` reshapes the model's closeness (a tail) rather than taking the
+        evaluator's fitness as it is."""
+        p = self.params
+        return p.training_tail_slope > 0 or (p.training_tail_weight > 0 and p.training_closeness_scale is not None)
 
     def _evaluate(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials, sim: SimParams) -> Evaluation:
         """The one call of the evaluator, and the one place what it spends is counted."""
@@ -233,18 +240,27 @@ class Scorer:
 
     def reward(self, result: Evaluation) -> np.ndarray:
         """Each genome's training fitness from its evaluation under :attr:`training_sim`."""
-        weight, scale = self.params.training_tail_weight, self.params.training_closeness_scale
-        if weight == 0 or scale is None:
+        if not self._shaped:
             return result.fitness
         return self.trial_rewards(result).mean(axis=1)
 
     def trial_rewards(self, result: Evaluation) -> np.ndarray:
         """(genomes, trials): the training fitness of every trial of ``result``."""
-        weight, scale = self.params.training_tail_weight, self.params.training_closeness_scale
-        if weight == 0 or scale is None:
+        if not self._shaped:
             return result.measure("fitness")
+        p = self.params
         distance = result.measure("final_distance")
-        shaped = np.maximum(closeness(distance, self.sim.closeness_scale), weight * closeness(distance, scale))
+        model = closeness(distance, self.sim.closeness_scale)
+        shaped = model
+        if p.training_tail_weight > 0 and p.training_closeness_scale is not None:
+            shaped = np.maximum(model, p.training_tail_weight * closeness(distance, p.training_closeness_scale))
+        if p.training_tail_slope > 0:
+            join = p.training_tail_join
+            line = closeness(join, self.sim.closeness_scale) - p.training_tail_slope * (distance - join)
+            # Beyond the join the model's closeness is left out (the line may fall below zero):
+            # there it is too flat for a step nearer to pay its energy.
+            beyond = line if shaped is model else np.maximum(shaped, line)
+            shaped = np.where(distance <= join, np.maximum(shaped, line), beyond)
         return trial_fitness(distance, result.measure("energy"), result.measure("hits"), self.sim, shaped)
 
     def training_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> np.ndarray:
