@@ -1316,3 +1316,39 @@ def test_the_champion_cache_gives_the_same_run_for_fewer_trials_and_resumes_exac
     assert np.array_equal(rest.state.champion_fitness, state.champion_fitness)
     # fixed noise keeps no cache
     assert evolve(CONDITION, 12, replace(cached, training_noise="fixed", max_generations=2)).state.champion_fitness is None
+
+
+def test_a_rescored_archive_holds_each_members_score_on_the_latest_draw_and_resumes_exactly():
+    params = replace(CALIBRATED, population=60, max_generations=12, training_pairs=24, race_pairs=8,
+                     training_noise="resample", resample_interval=4, race_resampled=True, archive_share=0.5)
+    rescored = replace(params, archive_rescore=True)
+    plain = evolve(CONDITION, 13, params, threads=1)
+    result = evolve(CONDITION, 13, rescored, threads=2)
+    assert not np.array_equal(result.state.archive_fitness, plain.state.archive_fitness)
+    # rescoring spends a draw's trials on each filled cell at every fresh draw (generations 4, 8, 12)
+    assert result.state.trials != plain.state.trials
+    # generation 8 is a fresh draw: right after it, a member that no newcomer displaced holds its
+    # score on that draw (a newcomer that displaced one holds its own, also on that draw)
+    before = evolve(CONDITION, 13, rescored, max_new_generations=8, threads=1).state
+    assert before.generation == 7
+    scorer = Scorer(CONDITION, 13, rescored)
+    after, _ = next_generation(scorer, before)
+    archive = after.archive
+    filled = archive.filled
+    on_draw = scorer.training_fitness(archive.commands[filled], archive.pointers[filled], scorer.training_trials(8))
+    kept = [k for k, cell in enumerate(filled.tolist())
+            if np.array_equal(archive.commands[cell], before.archive.commands[cell])
+            and np.array_equal(archive.pointers[cell], before.archive.pointers[cell])]
+    assert kept and all(archive.fitness[filled[k]] == on_draw[k] for k in kept)
+    # ... and differs from the score it entered with: the noise is another draw
+    assert any(archive.fitness[filled[k]] != before.archive.fitness[filled[k]] for k in kept)
+    # fixed noise never rescores: the same run as without the option
+    fixed = replace(params, training_noise="fixed", max_generations=6)
+    assert (evolve(CONDITION, 13, replace(fixed, archive_rescore=True)).state.to_bytes()
+            == evolve(CONDITION, 13, fixed).state.to_bytes())
+    # a kill and a resume through the checkpoint's bytes give the whole run, on any thread count
+    piece = evolve(CONDITION, 13, rescored, max_new_generations=6, threads=1)
+    rest = evolve(CONDITION, 13, rescored, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=2)
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
+    assert np.array_equal(rest.state.archive_fitness, result.state.archive_fitness)
+    assert (rest.best_genome, rest.state.trials) == (result.best_genome, result.state.trials)

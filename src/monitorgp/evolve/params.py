@@ -258,6 +258,10 @@ TABLE: tuple[Parameter, ...] = (
     _added_later("archive_share", (0.0, 0.0, 0.2, 0.2, 0.2, 0.2),
                  "share of the offspring bred from a behaviour archive, the best genome of each cell of a grid of "
                  "sensing and acting descriptors (evolve.archive)", PROBABILITY, neutral=0.0),
+    _added_later("archive_rescore", (False, False, False, False, False, False),
+                 "with resampled training noise, whether every fresh draw rescores the archive's members on it, so "
+                 "that a member a lucky draw (or a short race) flattered stops holding its cell against newcomers "
+                 "scored on other noise (false: a member keeps the score it entered with)", boolean, neutral=False),
 )
 PARAMETERS = {p.name: p for p in TABLE}
 
@@ -326,6 +330,7 @@ class GAParams:
     final_selection_archive: bool = _field("final_selection_archive")
     report_pairs: int = _field("report_pairs")
     archive_share: float = _field("archive_share")
+    archive_rescore: bool = _field("archive_rescore")
 
     def __post_init__(self) -> None:
         for parameter in TABLE:

@@ -40,7 +40,7 @@ from ..sim import (
     stratified,
     trial_fitness,
 )
-from .archive import behaviour_cells
+from .archive import Archive, behaviour_cells
 from .params import DEFAULT_GA, GAParams
 from .state import GAState
 
@@ -382,6 +382,15 @@ class Scorer:
         computed = Scored(*(np.concatenate(column) for column in zip(*parts, strict=True)))
         slot = {keys[i]: k for k, i in enumerate(first)}
         return computed.rows(np.array([slot[key] for key in keys]))
+
+    def archive_on_draw(self, archive: Archive, generation: int) -> np.ndarray:
+        """The archive's fitness with each member rescored on generation ``generation``'s whole
+        draw (empty cells stay −inf): what a newcomer scored on that draw is compared with."""
+        fitness = archive.fitness.copy()
+        filled = archive.filled
+        if len(filled):
+            fitness[filled] = self.population(archive.commands[filled], archive.pointers[filled], generation).fitness
+        return fitness
 
     def _elite_cutoff(self, parents: GAState) -> float:
         """The worst fitness in the last generation's elite: what a new genome must reach to matter."""
