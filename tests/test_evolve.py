@@ -1352,3 +1352,42 @@ def test_a_rescored_archive_holds_each_members_score_on_the_latest_draw_and_resu
     assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in result.logbook]
     assert np.array_equal(rest.state.archive_fitness, result.state.archive_fitness)
     assert (rest.best_genome, rest.state.trials) == (result.best_genome, result.state.trials)
+
+
+def test_shaping_ends_at_its_generation_and_the_search_goes_on_by_the_models_fitness():
+    params = replace(CALIBRATED, population=40, max_generations=10, training_pairs=15, training_noise="fixed",
+                     shaping_generations=6)
+    assert params.training_tail_weight > 0 and Scorer(CONDITION, 5, params).shaping_ends == 6
+    pieces = []
+    whole = evolve(CONDITION, 5, params, threads=2, on_generation=lambda state, row: pieces.append(state))
+    scorer = Scorer(CONDITION, 5, params)
+    trials = scorer.fixed_trials()
+
+    def both(state):
+        result = evaluate(GenomeBatch.uniform(state.commands, state.pointers), trials, scorer.sim)
+        return scorer.reward(result, 0), result.fitness
+
+    shaped, model = both(pieces[5])
+    assert np.allclose(pieces[5].fitness, shaped, rtol=0, atol=1e-9) and (shaped > model + 1e-6).any()
+    for state in pieces[6:]:
+        assert np.allclose(state.fitness, both(state)[1], rtol=0, atol=1e-9)  # the model's fitness
+        best = scorer.model_fitness(state.best_commands[None], state.best_pointers[None], trials)[0]
+        assert state.best_fitness == pytest.approx(best, abs=1e-9)
+    # the archive too: every member, kept or a newcomer, holds its model's fitness from then on
+    for state in (pieces[6], pieces[-1]):
+        archive = state.archive
+        filled = archive.filled
+        assert np.allclose(archive.fitness[filled], scorer.model_fitness(archive.commands[filled],
+                                                                         archive.pointers[filled], trials),
+                           rtol=0, atol=1e-9)
+    # resumed across the end of shaping, through the checkpoint's bytes, on another thread count
+    piece = evolve(CONDITION, 5, params, max_new_generations=5, threads=1)
+    rest = evolve(CONDITION, 5, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=1)
+    assert [r.deterministic() for r in piece.logbook + rest.logbook] == [r.deterministic() for r in whole.logbook]
+    assert rest.state.to_bytes() == whole.state.to_bytes()
+    # with resampled noise it ends at the first fresh draw at or after it; without shaping it is moot
+    assert Scorer(CONDITION, 5, replace(params, training_noise="resample", resample_interval=4)).shaping_ends == 8
+    plain = replace(params, training_tail_weight=0.0, training_closeness_scale=None)
+    assert Scorer(CONDITION, 5, plain).shaping_ends is None
+    assert (evolve(CONDITION, 5, replace(plain, max_generations=8)).state.to_bytes()
+            == evolve(CONDITION, 5, replace(plain, max_generations=8, shaping_generations=0)).state.to_bytes())

@@ -77,7 +77,7 @@ STORED_BEFORE = {
     "insertion_room": "last", "pointer_ends": "wrap", "initial_nop_share": 1 / 11,
     "eva3_share": 0.25,
     "training_closeness_scale": None, "training_tail_weight": 0.0, "training_tail_slope": 0.0,
-    "training_tail_join": 2.0, "final_selection_pairs": 0, "final_selection_rounds": 1,
+    "shaping_generations": 0, "training_tail_join": 2.0, "final_selection_pairs": 0, "final_selection_rounds": 1,
     "final_selection_unseen": False, "final_selection_archive": False, "report_pairs": 0, "archive_share": 0.0,
     "archive_rescore": False,
 }

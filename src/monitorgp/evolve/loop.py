@@ -62,9 +62,11 @@ def next_generation(scorer: Scorer, state: GAState) -> tuple[GAState, LogRow]:
     g = state.generation + 1
     offspring = breed(scorer.params, scorer.sim.language, state, generation_rng(scorer.seed, g))
     scored = scorer.offspring(state, offspring, g)
-    if scorer.params.archive_rescore and state.archive is not None and scorer.fresh_noise(g):
+    if g == scorer.shaping_ends:
+        state = scorer.model_reward_from(state, g)
+    elif scorer.params.archive_rescore and state.archive is not None and scorer.fresh_noise(g):
         state = replace(state, archive_fitness=scorer.archive_on_draw(state.archive, g))
-    champion = scorer.champion(offspring.commands, offspring.pointers, scored.fitness, state)
+    champion = scorer.champion(offspring.commands, offspring.pointers, scored.fitness, state, g)
     spent = scorer.since(mark)
     new = successor(scorer.params, state, offspring, scored, champion, spent)
     return new, _row(new, scorer.params, spent.evaluations, time.perf_counter() - started, state.stagnation)

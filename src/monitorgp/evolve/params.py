@@ -226,6 +226,12 @@ TABLE: tuple[Parameter, ...] = (
                  "a > 0: the flatter reward only as a tail, closeness · max(exp(−d/model scale), a · exp(−d/"
                  "training_closeness_scale)), so the trade of the last steps against their energy stays the "
                  "model's (0: the flatter reward everywhere)", PROBABILITY, neutral=0.0),
+    _added_later("shaping_generations", (0, 0, 0, 0, 0, 0),
+                 "g > 0: the training reward is shaped (training_closeness_scale, the tails) only before generation "
+                 "g, or with resampled noise before the first fresh draw at or after it; from then on the search "
+                 "trains on the model's fitness, and what it keeps (the best so far, the archive) is rescored by it: "
+                 "shaping finds the way to the goal, the model settles the trade near it (0: the whole run)",
+                 at_least(0), neutral=0),
     _added_later("training_tail_slope", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
                  "g > 0: a straight tail: within j = training_tail_join of the goal the model's closeness "
                  "exp(−d/model scale), beyond it exp(−j/model scale) − g·(d − j), below zero far enough, so that "
@@ -322,6 +328,7 @@ class GAParams:
     eva3_share: float = _field("eva3_share")
     training_closeness_scale: float | None = _field("training_closeness_scale")
     training_tail_weight: float = _field("training_tail_weight")
+    shaping_generations: int = _field("shaping_generations")
     training_tail_slope: float = _field("training_tail_slope")
     training_tail_join: float = _field("training_tail_join")
     final_selection_pairs: int = _field("final_selection_pairs")

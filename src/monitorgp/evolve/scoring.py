@@ -223,6 +223,26 @@ class Scorer:
             return self.sim
         return replace(self.sim, closeness_scale=scale)
 
+    def sim_at(self, generation: int) -> SimParams:
+        """The model the evaluator runs for generation ``generation``'s training scores."""
+        return self.sim if self.unshaped(generation) else self.training_sim
+
+    @property
+    def shaping_ends(self) -> int | None:
+        """The generation from which the search trains on the model's fitness (GAParams.shaping_generations):
+        the first at or after it whose noise is fresh; None: shaping (if any) lasts the whole run."""
+        p = self.params
+        if p.shaping_generations == 0 or (not self._shaped and p.training_closeness_scale is None):
+            return None
+        if p.training_noise == "resample":
+            return -(-p.shaping_generations // p.resample_interval) * p.resample_interval
+        return p.shaping_generations
+
+    def unshaped(self, generation: int) -> bool:
+        """Whether generation ``generation`` trains on the model's fitness although shaping is set."""
+        ends = self.shaping_ends
+        return ends is not None and generation >= ends
+
     @property
     def _shaped(self) -> bool:
         """Whether :meth:`reward` reshapes the model's closeness (a tail) rather than taking the
@@ -238,15 +258,16 @@ class Scorer:
         self.commands += result.executed_commands
         return result
 
-    def reward(self, result: Evaluation) -> np.ndarray:
-        """Each genome's training fitness from its evaluation under :attr:`training_sim`."""
-        if not self._shaped:
+    def reward(self, result: Evaluation, generation: int = 0) -> np.ndarray:
+        """Each genome's training fitness in generation ``generation`` from its evaluation under
+        :meth:`sim_at` that generation."""
+        if not self._shaped or self.unshaped(generation):
             return result.fitness
-        return self.trial_rewards(result).mean(axis=1)
+        return self.trial_rewards(result, generation).mean(axis=1)
 
-    def trial_rewards(self, result: Evaluation) -> np.ndarray:
-        """(genomes, trials): the training fitness of every trial of ``result``."""
-        if not self._shaped:
+    def trial_rewards(self, result: Evaluation, generation: int = 0) -> np.ndarray:
+        """(genomes, trials): the training fitness of every trial of ``result`` in generation ``generation``."""
+        if not self._shaped or self.unshaped(generation):
             return result.measure("fitness")
         p = self.params
         distance = result.measure("final_distance")
@@ -263,8 +284,9 @@ class Scorer:
             shaped = np.where(distance <= join, np.maximum(shaped, line), beyond)
         return trial_fitness(distance, result.measure("energy"), result.measure("hits"), self.sim, shaped)
 
-    def training_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> np.ndarray:
-        return self.reward(self._evaluate(commands, pointers, trials, self.training_sim))
+    def training_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials,
+                         generation: int = 0) -> np.ndarray:
+        return self.reward(self._evaluate(commands, pointers, trials, self.sim_at(generation)), generation)
 
     def model_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> np.ndarray:
         """The model's own fitness (docs/spec.md §5), as the retest judges: no shaping."""
@@ -272,8 +294,8 @@ class Scorer:
 
     def population(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> Scored:
         """Every genome of a population scored on generation ``generation``'s trials."""
-        result = self._evaluate(commands, pointers, self.training_trials(generation), self.training_sim)
-        return _scored(self.reward(result), result.measures)
+        result = self._evaluate(commands, pointers, self.training_trials(generation), self.sim_at(generation))
+        return _scored(self.reward(result, generation), result.measures)
 
     def raced(self, commands: np.ndarray, pointers: np.ndarray, cutoff: float, generation: int = 0) -> Scored:
         """New behaviours scored by racing on generation ``generation``'s trials: all on the first
@@ -286,11 +308,11 @@ class Scorer:
         alive = go_on = np.arange(len(commands))
         scored: Scored | None = None
         for k, part in enumerate(parts):
-            result = self._evaluate(commands[alive], pointers[alive], part, self.training_sim)
+            result = self._evaluate(commands[alive], pointers[alive], part, self.sim_at(generation))
             if k == 0:
-                rewards, measures = self.trial_rewards(result), result.measures
+                rewards, measures = self.trial_rewards(result, generation), result.measures
             else:
-                rewards = np.concatenate([rewards[go_on], self.trial_rewards(result)], axis=1)
+                rewards = np.concatenate([rewards[go_on], self.trial_rewards(result, generation)], axis=1)
                 measures = np.concatenate([measures[go_on], result.measures], axis=1)
             mean = rewards.mean(axis=1)
             if scored is None:
@@ -315,16 +337,18 @@ class Scorer:
         varied genome that runs the same commands as one of the last generation (a change in
         dead code) or as another new one: one genome per new behaviour is evaluated.
         """
-        if self.fresh_noise(generation):
-            # Nothing scored before counts on new noise; but within the generation every genome
-            # meets the same trials, so each behaviour is still evaluated once.
+        if self.fresh_noise(generation) or generation == self.shaping_ends:
+            # Nothing scored before counts on new noise (or once the reward is the model's); but
+            # within the generation every genome meets the same trials, so each behaviour is
+            # still evaluated once.
             keys = self.keys_of(offspring.commands, offspring.pointers)
             self._keys = (generation, keys)
             if self.params.racing:
                 scored = self._raced_afresh(offspring, keys, generation)
             else:
                 scored = self._distinct(offspring.commands, offspring.pointers, keys, generation)
-            return self._remembered(parents, offspring, scored) if self.params.fitness_memory else scored
+            remember = self.params.fitness_memory and generation != self.shaping_ends
+            return self._remembered(parents, offspring, scored) if remember else scored
         last = Scored(parents.fitness, parents.reading_driven, parents.cells, _draws(parents))
         scored = last.rows(offspring.sources)
         old_keys = self._population_keys(parents)
@@ -383,6 +407,18 @@ class Scorer:
         slot = {keys[i]: k for k, i in enumerate(first)}
         return computed.rows(np.array([slot[key] for key in keys]))
 
+    def model_reward_from(self, state: GAState, generation: int) -> GAState:
+        """``state`` as the search keeps it once it trains on the model's fitness, from generation
+        ``generation`` (:attr:`shaping_ends`) on: the best so far rescored on the fixed training
+        trials and the archive on the generation's draw, both by the model's fitness, and the
+        champion cache, whose scores were shaped, emptied."""
+        best = self.training_fitness(state.best_commands[None], state.best_pointers[None], self.fixed_trials(),
+                                     generation)
+        archive = state.archive
+        return replace(state, best_fitness=float(best[0]),
+                       archive_fitness=None if archive is None else self.archive_on_draw(archive, generation),
+                       champion_commands=None, champion_pointers=None, champion_fitness=None)
+
     def archive_on_draw(self, archive: Archive, generation: int) -> np.ndarray:
         """The archive's fitness with each member rescored on generation ``generation``'s whole
         draw (empty cells stay −inf): what a newcomer scored on that draw is compared with."""
@@ -430,7 +466,7 @@ class Scorer:
         return behaviour_keys(GenomeBatch.uniform(commands, pointers), self.sim.language)
 
     def champion(self, commands: np.ndarray, pointers: np.ndarray, fitness: np.ndarray,
-                 known: GAState | None = None) -> Champion:
+                 known: GAState | None = None, generation: int = 0) -> Champion:
         """A generation's best individual, its training fitness, and the champion cache after it.
 
         Under fixed noise that is the best of ``fitness``. When the noise is resampled, the best
@@ -446,7 +482,7 @@ class Scorer:
             return Champion(best, float(fitness[best]), {})
         pool = np.argsort(-fitness, kind="stable")[:CHAMPION_POOL]
         if not self.params.champion_cache:
-            fixed = self.training_fitness(commands[pool], pointers[pool], self.fixed_trials())
+            fixed = self.training_fitness(commands[pool], pointers[pool], self.fixed_trials(), generation)
             best = int(np.argmax(fixed))
             return Champion(int(pool[best]), float(fixed[best]), {})
         cached = self._champion_cache(known)
@@ -457,7 +493,7 @@ class Scorer:
                 new[key] = k
         if new:
             rows = pool[list(new.values())]
-            scores = self.training_fitness(commands[rows], pointers[rows], self.fixed_trials())
+            scores = self.training_fitness(commands[rows], pointers[rows], self.fixed_trials(), generation)
             for key, row, score in zip(new, rows.tolist(), scores.tolist(), strict=True):
                 cached[key] = (commands[row], pointers[row], score)
         fixed = np.array([cached[key][2] for key in keys])
