@@ -180,6 +180,7 @@ def test_evolve_json_reports_the_run_and_resumes_finished_runs(capsys, tmp_path)
     assert first["generations"] == 12 and first["seed"] == 3
     assert first["parameters"]["ga"]["population"] == 40
     assert first["trials"] > first["evaluations"] > 0
+    assert first["commands"] > first["trials"]  # more than one command a trial
     # The default reports the result's fitness on pairs the search never saw, beside train_fitness.
     assert isinstance(first["reported_fitness"], float) and first["reported_fitness"] != first["train_fitness"]
     status, out, _ = cli(capsys, *args)  # the same arguments: the stored run, not a new one

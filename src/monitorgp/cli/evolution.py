@@ -129,6 +129,9 @@ def _print_result(record, spec, db: Path, as_json: bool) -> None:
         "stop_reason": record.stop_reason,
         "evaluations": record.evaluations,
         "trials": record.trials,
+        # the commands those trials executed, by the model's count: the run's cost on no machine in
+        # particular
+        "commands": record.commands,
         "seed": spec.seed,
         "noise": condition.noise,
         "distance": list(condition.distance),
