@@ -20,6 +20,7 @@ from monitorgp.evolve import (
     initial_state,
     next_generation,
 )
+from monitorgp.evolve.loop import breed, generation_rng
 from monitorgp.evolve.operators import (
     CommandDistribution,
     crossover,
@@ -1342,6 +1343,15 @@ def test_a_rescored_archive_holds_each_members_score_on_the_latest_draw_and_resu
     assert kept and all(archive.fitness[filled[k]] == on_draw[k] for k in kept)
     # ... and differs from the score it entered with: the noise is another draw
     assert any(archive.fitness[filled[k]] != before.archive.fitness[filled[k]] for k in kept)
+    # a member that behaves as a survivor (scored on the whole draw) takes its score, unevaluated
+    fresh = Scorer(CONDITION, 13, rescored)
+    offspring = breed(rescored, fresh.sim.language, before, generation_rng(13, 8))
+    scored = fresh.offspring(before, offspring, 8)
+    mark = fresh.mark()
+    reused = fresh.archive_on_draw(before.archive, 8, offspring, scored)
+    spent = fresh.since(mark)
+    assert np.array_equal(reused, fresh.archive_on_draw(before.archive, 8))
+    assert 0 < spent.evaluations < len(before.archive.filled)
     # fixed noise never rescores: the same run as without the option
     fixed = replace(params, training_noise="fixed", max_generations=6)
     assert (evolve(CONDITION, 13, replace(fixed, archive_rescore=True)).state.to_bytes()

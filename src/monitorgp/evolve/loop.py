@@ -65,7 +65,7 @@ def next_generation(scorer: Scorer, state: GAState) -> tuple[GAState, LogRow]:
     if g == scorer.shaping_ends:
         state = scorer.model_reward_from(state, g)
     elif scorer.params.archive_rescore and state.archive is not None and scorer.fresh_noise(g):
-        state = replace(state, archive_fitness=scorer.archive_on_draw(state.archive, g))
+        state = replace(state, archive_fitness=scorer.archive_on_draw(state.archive, g, offspring, scored))
     champion = scorer.champion(offspring.commands, offspring.pointers, scored.fitness, state, g)
     spent = scorer.since(mark)
     new = successor(scorer.params, state, offspring, scored, champion, spent)

@@ -419,13 +419,31 @@ class Scorer:
                        archive_fitness=None if archive is None else self.archive_on_draw(archive, generation),
                        champion_commands=None, champion_pointers=None, champion_fitness=None)
 
-    def archive_on_draw(self, archive: Archive, generation: int) -> np.ndarray:
+    def archive_on_draw(self, archive: Archive, generation: int, offspring: Offspring | None = None,
+                        scored: Scored | None = None) -> np.ndarray:
         """The archive's fitness with each member rescored on generation ``generation``'s whole
-        draw (empty cells stay −inf): what a newcomer scored on that draw is compared with."""
+        draw (empty cells stay −inf): what a newcomer scored on that draw is compared with.
+
+        Given the generation's ``offspring`` and their ``scored`` values, a member that behaves
+        as a survivor (copied unvaried, so scored on the whole draw) takes its score: the number
+        it would get, for no evaluation."""
         fitness = archive.fitness.copy()
         filled = archive.filled
-        if len(filled):
-            fitness[filled] = self.population(archive.commands[filled], archive.pointers[filled], generation).fitness
+        if not len(filled):
+            return fitness
+        known: dict[bytes, float] = {}
+        if (offspring is not None and scored is not None and not self.params.fitness_memory
+                and self._keys is not None and self._keys[0] == generation):
+            keys = self._keys[1]
+            for i in np.flatnonzero(~offspring.varied).tolist():
+                known.setdefault(keys[i], float(scored.fitness[i]))
+        member_keys = self.keys_of(archive.commands[filled], archive.pointers[filled])
+        values = np.array([known.get(key, np.nan) for key in member_keys])
+        missing = [k for k, key in enumerate(member_keys) if key not in known]
+        if missing:
+            rows = filled[missing]
+            values[missing] = self.population(archive.commands[rows], archive.pointers[rows], generation).fitness
+        fitness[filled] = values
         return fitness
 
     def _elite_cutoff(self, parents: GAState) -> float:
