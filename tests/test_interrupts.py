@@ -215,3 +215,33 @@ def test_a_dask_sync_interrupted_before_it_starts_logs_no_traceback_but_other_er
         logger.removeHandler(handler)
     assert [type(r.exc_info[1]) for r in records] == [NameError, ValueError]
     assert "'x'" in str(records[0].exc_info[1])
+
+
+def test_a_ctrl_c_during_a_compiled_call_that_takes_a_generator_lands_after_it():
+    """Numba unboxes a Generator by calling into Python without checking for an error: a Ctrl-C
+    raised there crashed the process. The operators hold the signal's handler back for the call."""
+    import numpy as np
+
+    from monitorgp.evolve.operators import _signals_deferred, crossover
+
+    received = []
+    before = signal.signal(signal.SIGINT, lambda signum, frame: received.append("delivered"))
+    try:
+        with _signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(20):  # held, however long the call takes
+                time.sleep(0.001)
+            received.append("inside")
+        assert received == ["inside", "delivered"]  # handed to the handler as the call ends
+        os.kill(os.getpid(), signal.SIGINT)  # and the handler is back in place
+        for _ in range(1000):
+            if received.count("delivered") == 2:
+                break
+            time.sleep(0.001)
+        assert received == ["inside", "delivered", "delivered"]
+    finally:
+        signal.signal(signal.SIGINT, before)
+    # the operators still vary as before
+    commands = np.zeros((4, 5, 3), dtype=np.int64)
+    commands[:, :, 0] = np.arange(4)[:, None]
+    assert crossover(np.random.default_rng(1), commands, 1.0).all()

@@ -9,6 +9,10 @@ reproduced bit for bit), and with ``NUMBA_DISABLE_JIT=1`` the same code runs as 
 
 from __future__ import annotations
 
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,8 +99,41 @@ def random_command(rng: np.random.Generator, moduli: np.ndarray,
                    distribution: CommandDistribution = UNIFORM) -> tuple[int, int, int]:
     """One random command: the same draws, in the same order, as ``random_commands(rng, (1,))``
     (tested), without the cost of arrays — mutation draws one command at a time."""
-    op, a, b = _draw_command(rng, moduli, distribution.nop_share, _forced_eva3(distribution), _TAKES_EVA)
+    forced = _forced_eva3(distribution)
+    with _signals_deferred():
+        op, a, b = _draw_command(rng, moduli, distribution.nop_share, forced, _TAKES_EVA)
     return int(op), int(a), int(b)
+
+
+_DEFERRED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold SIGINT's and SIGTERM's Python handlers back while a compiled function takes a Generator.
+
+    Numba unboxes a Generator by calling into Python (its bit generator's ctypes interface) and
+    does not check for an error there: a handler that raised at that moment (a Ctrl-C) crashed
+    the process with a segmentation fault instead of interrupting it. Within the block a signal is
+    only recorded; after it, the handler that was in place gets it, so the interrupt still lands,
+    one call later. Python runs signal handlers in the main thread only, so elsewhere there is
+    nothing to hold back."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[tuple[int, object]] = []
+    before = {s: signal.signal(s, lambda signum, frame: held.append((signum, frame))) for s in _DEFERRED_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+        for signum, frame in held:
+            handler = before[signum]
+            if callable(handler):
+                handler(signum, frame)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(signum)
 
 
 def initial_population(
@@ -129,7 +166,9 @@ def crossover(rng: np.random.Generator, commands: np.ndarray, rate: float) -> np
     changed = np.zeros(n, dtype=bool)
     if n < 2:
         return changed
-    _crossover_pairs(rng, commands, np.flatnonzero(rng.random(n) < rate), changed)
+    takers = np.flatnonzero(rng.random(n) < rate)
+    with _signals_deferred():
+        _crossover_pairs(rng, commands, takers, changed)
     return changed
 
 
@@ -197,8 +236,10 @@ def mutate(
     if insertion_room not in INSERTION_ROOMS or pointer_ends not in POINTER_ENDS:
         raise ValueError(f"insertion_room must be one of {INSERTION_ROOMS} and pointer_ends one of {POINTER_ENDS}, "
                          f"got {insertion_room!r} and {pointer_ends!r}")
-    _mutate_at(rng, commands, pointers, where, kinds, language.modulus_table(), distribution.nop_share,
-               _forced_eva3(distribution), _TAKES_EVA, insertion_room == "nop", pointer_ends == "reflect")
+    moduli, forced = language.modulus_table(), _forced_eva3(distribution)
+    with _signals_deferred():
+        _mutate_at(rng, commands, pointers, where, kinds, moduli, distribution.nop_share, forced, _TAKES_EVA,
+                   insertion_room == "nop", pointer_ends == "reflect")
     return hit.any(axis=1)
 
 
