@@ -30,12 +30,27 @@ MOVED_EDGES = np.array([1e-9, 0.25, 0.5, 0.75])
 CELLS = (len(READING_EDGES) + 1) * (len(MOVED_EDGES) + 1) * 2
 
 
+#: The measures a behaviour cell is read from, in this order (:func:`cell_measures`).
+CELL_MEASURES = np.array([kernel.M_READINGS, kernel.M_DISTANCE, kernel.M_PR_DISTANCE, kernel.M_END_REASON])
+
+
+def cell_measures(measures: np.ndarray) -> np.ndarray:
+    """(genomes, trials, 4): of a (genomes, trials, measures) evaluation, what its cells are read
+    from — readings, distance, PR distance, end reason — a third of the bytes to carry along."""
+    return measures[..., CELL_MEASURES]
+
+
 def behaviour_cells(measures: np.ndarray) -> np.ndarray:
     """The archive cell of each genome from its (genomes, trials, measures) evaluation."""
-    readings = measures[..., kernel.M_READINGS].mean(axis=1)
-    travelled = measures[..., kernel.M_DISTANCE].sum(axis=1)
-    moved = measures[..., kernel.M_PR_DISTANCE].sum(axis=1) / np.maximum(travelled, 1e-12)
-    stopped = (measures[..., kernel.M_END_REASON] == kernel.END_STOP).mean(axis=1) >= 0.5
+    return cells_of(cell_measures(measures))
+
+
+def cells_of(looks: np.ndarray) -> np.ndarray:
+    """The archive cell of each genome from its :func:`cell_measures`."""
+    readings = looks[..., 0].mean(axis=1)
+    travelled = looks[..., 1].sum(axis=1)
+    moved = looks[..., 2].sum(axis=1) / np.maximum(travelled, 1e-12)
+    stopped = (looks[..., 3] == kernel.END_STOP).mean(axis=1) >= 0.5
     reading_class = np.searchsorted(READING_EDGES, readings, side="right")
     moved_class = np.searchsorted(MOVED_EDGES, moved, side="left")
     return ((reading_class * (len(MOVED_EDGES) + 1) + moved_class) * 2 + stopped).astype(np.int64)

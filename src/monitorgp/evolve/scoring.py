@@ -40,7 +40,7 @@ from ..sim import (
     stratified,
     trial_fitness,
 )
-from .archive import Archive, behaviour_cells
+from .archive import Archive, cell_measures, cells_of
 from .params import DEFAULT_GA, GAParams
 from .state import GAState
 
@@ -63,13 +63,17 @@ _trial_sets: OrderedDict[tuple, Trials] = OrderedDict()
 def _training_set(condition: Condition, seed: int, pairs: int, sim: SimParams, noise_stream: int | None,
                   strata: tuple[int, ...] = ()) -> Trials:
     """``condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream)``, its starts spread over
-    ``strata`` if any are given (sim.stratified), drawn once per process."""
+    ``strata`` if any are given (sim.stratified), drawn once per process with every reading's error."""
     key = (condition, seed, pairs, sim, noise_stream, strata)
     found = _trial_sets.get(key)
     if found is None:
         found = condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream=noise_stream)
         if strata:
             found = stratified(found, condition.distance, strata, seed)
+        # Drawn in full at once: the run scores thousands of batches on these trials, and a batch
+        # with a trial that reads beyond a narrow table is run again (and a race's parts, views
+        # of the table, would each be widened apart).
+        found = found.widened()
         _trial_sets[key] = found
         while len(_trial_sets) > TRIAL_SETS_KEPT:
             _trial_sets.popitem(last=False)
@@ -92,8 +96,12 @@ class Scored(NamedTuple):
 
 def _scored(fitness: np.ndarray, measures: np.ndarray) -> Scored:
     """What the GA keeps of genomes scored once on one set of trials, from their measures."""
-    return Scored(fitness, (measures[..., MEASURE_NAMES.index("pr_distance")] > 0).mean(axis=1),
-                  behaviour_cells(measures), np.ones(len(fitness), dtype=np.int64))
+    return _scored_from(fitness, cell_measures(measures))
+
+
+def _scored_from(fitness: np.ndarray, looks: np.ndarray) -> Scored:
+    """:func:`_scored` from the measures' :func:`~monitorgp.evolve.archive.cell_measures`."""
+    return Scored(fitness, (looks[..., 2] > 0).mean(axis=1), cells_of(looks), np.ones(len(fitness), dtype=np.int64))
 
 
 def _draws(state: GAState) -> np.ndarray:
@@ -305,26 +313,29 @@ class Scorer:
         training pair, as without racing; one that drops out keeps its mean on the pairs it met,
         which is enough for the tournaments it loses."""
         parts = self.race_trials(generation)
-        alive = go_on = np.arange(len(commands))
-        scored: Scored | None = None
+        count = len(commands)
+        scored = Scored(np.empty(count), np.empty(count), np.empty(count, dtype=np.int64),
+                        np.ones(count, dtype=np.int64))
+        alive = go_on = np.arange(count)
         for k, part in enumerate(parts):
             result = self._evaluate(commands[alive], pointers[alive], part, self.sim_at(generation))
+            # Only what the score and the cell are read from is carried from part to part.
             if k == 0:
-                rewards, measures = self.trial_rewards(result, generation), result.measures
+                rewards, looks = self.trial_rewards(result, generation), cell_measures(result.measures)
             else:
                 rewards = np.concatenate([rewards[go_on], self.trial_rewards(result, generation)], axis=1)
-                measures = np.concatenate([measures[go_on], result.measures], axis=1)
+                looks = np.concatenate([looks[go_on], cell_measures(result.measures)], axis=1)
             mean = rewards.mean(axis=1)
-            if scored is None:
-                scored = _scored(mean, measures)
-            else:
-                for values, new in zip(scored, _scored(mean, measures), strict=True):
-                    values[alive] = new
-            if k == len(parts) - 1:
-                break
-            error = rewards.std(axis=1, ddof=1) / np.sqrt(rewards.shape[1])
-            go_on = np.flatnonzero(mean + 2.0 * error >= cutoff)
-            if not go_on.size:
+            last = k == len(parts) - 1
+            if not last:
+                error = rewards.std(axis=1, ddof=1) / np.sqrt(rewards.shape[1])
+                go_on = np.flatnonzero(mean + 2.0 * error >= cutoff)
+            # A genome's score and cell are those of every pair it met: written once it stops.
+            done = np.arange(len(alive)) if last else np.setdiff1d(np.arange(len(alive)), go_on)
+            if done.size:
+                for values, new in zip(scored, _scored_from(mean[done], looks[done]), strict=True):
+                    values[alive[done]] = new
+            if last or not go_on.size:
                 break
             alive = alive[go_on]
         return scored
