@@ -29,7 +29,6 @@ import numpy as np
 from ..language import GenomeBatch, behaviour_keys
 from ..sim import (
     DEFAULT_PARAMS,
-    MEASURE_NAMES,
     TRAIN_STREAM,
     Condition,
     Evaluation,
