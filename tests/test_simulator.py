@@ -590,6 +590,16 @@ def test_the_fast_path_agrees_with_the_command_by_command_path_on_random_genomes
     "EVA 3 HANDLER:\n  LOOP EVA 3 TIMES\n  LOOP 9 TIMES\n  MOVE\n",
     # proportional reduction with its loop bookkeeping
     "MAIN:\n  SETCOURSEGOAL\n  LOOP 10 TIMES\n  MONITOR EVA 3\n  IF EVA 3 <= 0.5 THEN STOP\n  LOOP EVA 3 TIMES\n  LOOP 4 TIMES\n  MOVE\n",
+    # MOVEs written out one after another into the obstacle, the contact interrupt on
+    "MAIN:\n  SETCOURSEGOAL\n  ENABLE EVA 1\n" + "  MOVE\n" * 24 + "  MONITOR EVA 3\nEVA 1 HANDLER:\n  TURNLEFT\n  MOVE\n  MOVE\n",
+    # a blind approach written out, then proportional reduction by MOVEs written out (the PR
+    # units taken by the first of them), the reached flag's interrupt on
+    "MAIN:\n  SETCOURSEGOAL\n  ENABLE EVA 0\n" + "  MOVE\n" * 12 + "  LOOP 6 TIMES\n  MONITOR EVA 3\n"
+    "  IF EVA 3 <= 0.3 THEN STOP\n  LOOP EVA 3 TIMES\n  MOVE\n  MOVE\n  MOVE\nEVA 0 HANDLER:\n  MOVE\n  MOVE\n",
+    # MOVEs written out inside a handler while an interrupt is pending, and after a turn away
+    "MAIN:\n  ENABLE EVA 3\n  ENABLE EVA 1\n  SETCOURSEGOAL\n  MONITOR EVA 3\n  TURNLEFT\n  MOVE\n  MOVE\n  MOVE\n"
+    "EVA 3 HANDLER:\n  SETCOURSEGOAL\n  LOOP 4 TIMES\n  MOVE\n  MOVE\n  MOVE\n  MOVE\n  MONITOR EVA 3\n"
+    "EVA 1 HANDLER:\n  MOVE\n  MOVE\n",
 ])
 @pytest.mark.parametrize("budget", [1000, 37])
 def test_the_fast_path_agrees_on_interrupts_contact_and_the_budget(text, budget):

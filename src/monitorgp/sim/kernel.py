@@ -741,6 +741,30 @@ def run_genome(g, program, world, kp, exact_energy, measures, traces, event_coun
                         pr_active > 0, motion)
                     if straight:
                         stack_left[sp - 1] = left
+                    elif not tracing and not contact and (in_handler or (pending & enabled) == 0):
+                        # MOVEs written out one after another (a blind approach), out of contact
+                        # and with no interrupt to serve: each further one that starts quiet is
+                        # run here, as the interpreter would run it — the budget's test, its
+                        # step, and what quiet_stretch adds, in that order — without going round
+                        # the interpreter's loop. A quiet MOVE changes no EVA and makes no
+                        # interrupt pending (quiet_stretch), so neither condition changes on the
+                        # way; a MOVE after a MOVE is never a loop's whole body, so never
+                        # straight; the first PR MOVE of the run has taken the reading's units.
+                        step_length = motion[0]
+                        quiet_limit = motion[2]
+                        move_cost = motion[3]
+                        while (pc < seg_end and ops[pc] == MOVE and steps < budget
+                               and max(abs(x), abs(y)) > quiet_limit):
+                            steps += 1
+                            pc += 1
+                            x = x + HEADING_DX[heading] * step_length
+                            y = y + HEADING_DY[heading] * step_length
+                            energy += move_cost
+                            moves += 1
+                            travelled += step_length
+                            if pr_active > 0:
+                                pr_travelled += step_length
+                                pr_moves += 1
                 elif op == LOOP_TIMES or op == LOOP_EVA:
                     a = argument[here]
                     if op == LOOP_TIMES:
