@@ -330,7 +330,12 @@ class Scorer:
                 error = rewards.std(axis=1, ddof=1) / np.sqrt(rewards.shape[1])
                 go_on = np.flatnonzero(mean + 2.0 * error >= cutoff)
             # A genome's score and cell are those of every pair it met: written once it stops.
-            done = np.arange(len(alive)) if last else np.setdiff1d(np.arange(len(alive)), go_on)
+            if last:
+                done = np.arange(len(alive))
+            else:
+                stops = np.ones(len(alive), dtype=bool)
+                stops[go_on] = False
+                done = np.flatnonzero(stops)
             if done.size:
                 for values, new in zip(scored, _scored_from(mean[done], looks[done]), strict=True):
                     values[alive[done]] = new
