@@ -14,6 +14,7 @@ from monitorgp.sim import (
     MEASURE_NAMES,
     SMALL_OBSTACLE,
     SimParams,
+    Trials,
     evaluate,
     fixed_trials,
     make_trials,
@@ -526,6 +527,19 @@ def test_trials_drawn_in_pieces_are_the_trials_drawn_at_once():
     assert np.array_equal(piece.normals, whole.normals[25:])
     for name in ("start_x", "start_y", "goal_x", "goal_y", "heading", "start_distance"):
         assert np.array_equal(getattr(piece.pairs, name), getattr(whole.pairs, name)[25:])
+
+
+def test_trials_renoised_are_the_trials_drawn_with_that_noise_stream():
+    fixed = make_trials(3, 40, (2, 10), 0.5, first=7)
+    again = fixed.renoised(1_000_020)
+    drawn = make_trials(3, 40, (2, 10), 0.5, noise_stream=1_000_020, first=7).widened()
+    assert again.complete and again.source == drawn.source
+    assert np.array_equal(again.normals, drawn.normals)
+    assert not np.array_equal(again.normals[:, :64], fixed.normals[:, :64])
+    for name in ("start_x", "start_y", "goal_x", "goal_y", "heading", "start_distance"):
+        assert getattr(again.pairs, name) is getattr(fixed.pairs, name)
+    with pytest.raises(ValueError, match="no noise stream"):
+        Trials(fixed.pairs, 0.5, fixed.normals).renoised(1)
 
 
 def test_tables_over_the_limit_are_refused_before_they_are_built(monkeypatch):

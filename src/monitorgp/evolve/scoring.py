@@ -60,19 +60,25 @@ _trial_sets: OrderedDict[tuple, Trials] = OrderedDict()
 
 
 def _training_set(condition: Condition, seed: int, pairs: int, sim: SimParams, noise_stream: int | None,
-                  strata: tuple[int, ...] = ()) -> Trials:
+                  strata: tuple[int, ...] = (), same_pairs: Trials | None = None) -> Trials:
     """``condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream)``, its starts spread over
-    ``strata`` if any are given (sim.stratified), drawn once per process with every reading's error."""
+    ``strata`` if any are given (sim.stratified), drawn once per process with every reading's error.
+
+    ``same_pairs``: these trials with other noise (the fixed training trials, whose pairs every
+    draw of resampled noise shares), so that only the reading errors are drawn."""
     key = (condition, seed, pairs, sim, noise_stream, strata)
     found = _trial_sets.get(key)
     if found is None:
-        found = condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream=noise_stream)
-        if strata:
-            found = stratified(found, condition.distance, strata, seed)
-        # Drawn in full at once: the run scores thousands of batches on these trials, and a batch
-        # with a trial that reads beyond a narrow table is run again (and a race's parts, views
-        # of the table, would each be widened apart).
-        found = found.widened()
+        if same_pairs is not None:
+            found = same_pairs.renoised(noise_stream)
+        else:
+            found = condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream=noise_stream)
+            if strata:
+                found = stratified(found, condition.distance, strata, seed)
+            # Drawn in full at once: the run scores thousands of batches on these trials, and a
+            # batch with a trial that reads beyond a narrow table is run again (and a race's
+            # parts, views of the table, would each be widened apart).
+            found = found.widened()
         _trial_sets[key] = found
         while len(_trial_sets) > TRIAL_SETS_KEPT:
             _trial_sets.popitem(last=False)
@@ -160,7 +166,7 @@ class Scorer:
         draw = generation - generation % self.params.resample_interval
         if self._drawn is None or self._drawn[0] != draw:
             self._drawn = (draw, _training_set(self.condition, self.seed, self.params.training_pairs, self.sim,
-                                               RESAMPLE_BASE + draw, self._strata()))
+                                               RESAMPLE_BASE + draw, self._strata(), self.fixed_trials()))
         return self._drawn[1]
 
     def _strata(self) -> tuple[int, ...]:

@@ -111,6 +111,17 @@ class Trials:
                                noise_table(src.seed, len(self), src.budget, src.noise_stream, src.first))
         return self
 
+    def renoised(self, noise_stream: int) -> Trials:
+        """These pairs with every reading's error from noise stream ``noise_stream``: what drawing
+        the same trials with that noise stream gives (then :meth:`widened`), without drawing the
+        pairs again."""
+        src = self.source
+        if src is None:
+            raise ValueError("trials given by hand have no noise stream to draw again from")
+        normals = noise_table(src.seed, len(self), src.budget, noise_stream, src.first)
+        return Trials(pairs=self.pairs, noise=self.noise, normals=normals,
+                      source=NoiseSource(src.seed, noise_stream, src.first, src.budget))
+
     def rows(self, start: int, stop: int) -> Trials:
         """Trials ``start`` … ``stop`` − 1 (views, not copies): the same pairs and readings as
         drawing them alone (``first=start``), without drawing them again."""
