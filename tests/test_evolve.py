@@ -602,6 +602,25 @@ def test_the_stored_base_holds_every_added_setting_at_its_neutral_value():
         assert getattr(STORED_BASE, f.name) == f.metadata["neutral"], f.name
 
 
+def test_the_resampled_raced_setting_is_deterministic_across_threads_and_a_resume():
+    from monitorgp.evolve import RESAMPLED_RACED
+
+    # Small, but over three draws of noise (generations 0, 20 and 40) and the final choice.
+    params = replace(RESAMPLED_RACED, population=60, max_generations=45, final_selection_pairs=40, report_pairs=200)
+
+    def rows(result):
+        return [r.deterministic() for r in result.logbook]
+
+    whole = evolve(CONDITION, 5, params, threads=1)
+    assert whole.generations == 45
+    assert rows(evolve(CONDITION, 5, params, threads=2)) == rows(whole)
+    piece = evolve(CONDITION, 5, params, max_new_generations=27, threads=2)
+    rest = evolve(CONDITION, 5, params, checkpoint=GAState.from_bytes(piece.state.to_bytes()), threads=1)
+    assert rows(piece) + rows(rest) == rows(whole)
+    assert (rest.best_genome, rest.best_fitness) == (whole.best_genome, whole.best_fitness)
+    assert rest.state.trials == whole.state.trials
+
+
 def test_calibrated_settings_are_deterministic_and_resumable():
     from monitorgp.evolve import CALIBRATED
 

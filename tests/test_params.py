@@ -54,6 +54,11 @@ def test_the_named_settings_differ_where_the_docs_say():
     assert differ["raced-dup"] == {"race_pairs", "report_pairs", "duplicate_weight"}
     assert differ["calibrated-v1"] == {"training_pairs", "training_tail_weight", "archive_share"}
     assert {"mutation_rate", "stagnation_limit", "training_pairs", "final_selection_pairs"} <= differ["paper-literal"]
+    from_default = {p.name for p in TABLE if p.value("resampled-raced") != p.value("raced-dup")}
+    assert from_default == {"training_noise", "resample_interval", "race_resampled", "race_doubling", "champion_cache",
+                            "training_strata", "insertion_room", "pointer_ends", "transpose_weight", "unroll_weight",
+                            "training_tail_weight", "training_tail_slope", "training_tail_join", "archive_share",
+                            "archive_rescore", "final_selection_archive"}
 
 
 def test_the_docs_table_is_the_parameter_table():

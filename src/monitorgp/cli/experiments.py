@@ -209,10 +209,12 @@ def presets() -> None:
     """
     from ..experiment import load_preset, preset_names
 
-    for name in preset_names():
+    names = preset_names()
+    width = max(len(name) for name in names)
+    for name in names:
         design = load_preset(name)
         runs = len(design.runs())
-        typer.echo(f"{name:<17} {runs:>4} runs  {design.description}")
+        typer.echo(f"{name:<{width}} {runs:>4} runs  {design.description}")
 
 
 @app.command()

@@ -31,7 +31,7 @@ MAX_GENOME_LENGTH = 10_000
 MAX_POPULATION = 100_000
 
 #: The named settings, in the order of the table's columns.
-SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup")
+SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup", "resampled-raced")
 SETTING_MEANINGS = {
     "paper-literal": "the paper's GA exactly (docs/spec.md §6): 15 training pairs, mutation 1/500, patience 120",
     "calibrated-v1": "calibrated on 60 training pairs, without the shaped tail or the behaviour archive",
@@ -43,6 +43,10 @@ SETTING_MEANINGS = {
              "reported on unseen pairs, by which a cell picks its run",
     "raced-dup": "the default: raced with a mutation that duplicates a command, so that a blind run of MOVEs "
                  "grows a step at a time",
+    "resampled-raced": "raced-dup with training noise drawn afresh every 20 generations and raced on each draw, "
+                       "variation that keeps the code, starts in strata, a straight tail of the reward, a larger "
+                       "archive rescored on every draw and the final choice over it: a typical run nearer the "
+                       "cell's best, at more wall time (docs/calibration.md)",
 }
 DEFAULT_SETTING = "raced-dup"
 
@@ -115,156 +119,156 @@ def _added_later(name, values, meaning, check, neutral):
     return Parameter(name, values, meaning, check, stored=neutral, added_later=True)
 
 
-#                      paper-literal  calibrated-v1  calibrated  resampled  raced
+#                      paper-literal  calibrated-v1  calibrated  resampled  raced  raced-dup  resampled-raced
 TABLE: tuple[Parameter, ...] = (
-    Parameter("population", (800, 800, 800, 800, 800, 800), "individuals in each generation", at_least(2, MAX_POPULATION),
+    Parameter("population", (800, 800, 800, 800, 800, 800, 800), "individuals in each generation", at_least(2, MAX_POPULATION),
               stored=800),
-    Parameter("genome_length", (30, 30, 30, 30, 30, 30), "commands in a genome", at_least(1, MAX_GENOME_LENGTH), stored=30),
-    Parameter("elite_fraction", (0.1, 0.1, 0.1, 0.1, 0.1, 0.1), "share of the best copied unchanged into the next generation",
+    Parameter("genome_length", (30, 30, 30, 30, 30, 30, 30), "commands in a genome", at_least(1, MAX_GENOME_LENGTH), stored=30),
+    Parameter("elite_fraction", (0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1), "share of the best copied unchanged into the next generation",
               within(0, 1, open_hi=True), stored=0.1),
-    _added_later("reading_niche_fraction", (0.0, 0.05, 0.05, 0.05, 0.05, 0.05),
+    _added_later("reading_niche_fraction", (0.0, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05),
                  "besides the elite, this share of the population is the best of the genomes that move by a range "
                  "reading (inside a LOOP EVA 3 whose count came from a reading) on at least half the training "
                  "trials, copied unchanged: coupling a reading to movement is the hard step (docs/spec.md §9), and its "
                  "first forms die out without a niche", within(0, 1, open_hi=True), neutral=0.0),
-    Parameter("tournament_size", (2, 2, 2, 2, 2, 2), "tournament size, drawn with replacement, for the other parents",
+    Parameter("tournament_size", (2, 2, 2, 2, 2, 2, 2), "tournament size, drawn with replacement, for the other parents",
               at_least(1), stored=2),
-    Parameter("mutation_rate", (1 / 500, 1 / 50, 1 / 50, 1 / 50, 1 / 50, 1 / 50), "initial mutation probability per command",
+    Parameter("mutation_rate", (1 / 500, 1 / 50, 1 / 50, 1 / 50, 1 / 50, 1 / 50, 1 / 50), "initial mutation probability per command",
               PROBABILITY, stored=1 / 500),
-    Parameter("crossover_rate", (0.1, 0.1, 0.1, 0.1, 0.1, 0.1), "initial probability of segment crossover per individual",
+    Parameter("crossover_rate", (0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1), "initial probability of segment crossover per individual",
               PROBABILITY, stored=0.1),
-    Parameter("rate_growth", (50.0, 50.0, 50.0, 50.0, 50.0, 50.0), "after s stagnant generations, rates × (1 + s / rate_growth)",
+    Parameter("rate_growth", (50.0, 50.0, 50.0, 50.0, 50.0, 50.0, 50.0), "after s stagnant generations, rates × (1 + s / rate_growth)",
               positive, stored=50.0),
-    Parameter("max_mutation_rate", (1 / 30, 1 / 30, 1 / 30, 1 / 30, 1 / 30, 1 / 30), "cap of the growing mutation rate",
+    Parameter("max_mutation_rate", (1 / 30, 1 / 30, 1 / 30, 1 / 30, 1 / 30, 1 / 30, 1 / 30), "cap of the growing mutation rate",
               PROBABILITY, stored=1 / 30),
-    Parameter("max_crossover_rate", (0.5, 0.5, 0.5, 0.5, 0.5, 0.5), "cap of the growing crossover rate", PROBABILITY,
+    Parameter("max_crossover_rate", (0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5), "cap of the growing crossover rate", PROBABILITY,
               stored=0.5),
-    Parameter("stagnation_limit", (120, 300, 300, 300, 300, 300), "stop after this many generations without improvement",
+    Parameter("stagnation_limit", (120, 300, 300, 300, 300, 300, 300), "stop after this many generations without improvement",
               at_least(1), stored=120),
-    Parameter("max_generations", (1000, 1000, 1000, 1000, 1000, 1000), "stop at this generation", at_least(0), stored=1000),
-    Parameter("training_pairs", (15, 60, 120, 120, 120, 120),
+    Parameter("max_generations", (1000, 1000, 1000, 1000, 1000, 1000, 1000), "stop at this generation", at_least(0), stored=1000),
+    Parameter("training_pairs", (15, 60, 120, 120, 120, 120, 120),
               "training pairs, fixed for the run (with 60, at w = 0 and long range the winners stop reading "
               "too early: docs/calibration.md)", at_least(1, MAX_PAIRS), stored=15),
-    Parameter("test_pairs", (30, 30, 30, 30, 30, 30), "the condition's test pairs of the retest", at_least(1, MAX_PAIRS),
+    Parameter("test_pairs", (30, 30, 30, 30, 30, 30, 30), "the condition's test pairs of the retest", at_least(1, MAX_PAIRS),
               stored=30),
-    Parameter("training_noise", ("fixed", "fixed", "fixed", "resample", "fixed", "fixed"),
+    Parameter("training_noise", ("fixed", "fixed", "fixed", "resample", "fixed", "fixed", "resample"),
               "the training pairs' reading errors: the same in every generation, or drawn afresh",
               one_of("fixed", "resample"), stored="fixed"),
-    _added_later("resample_interval", (1, 1, 1, 10, 1, 1),
+    _added_later("resample_interval", (1, 1, 1, 10, 1, 1, 20),
                  "with resampled noise, generations between fresh draws (within a draw the behaviour cache works)",
                  at_least(1), neutral=1),
-    _added_later("fitness_memory", (False, False, False, False, False, False),
+    _added_later("fitness_memory", (False, False, False, False, False, False, False),
                  "with resampled noise, an unchanged survivor's fitness is the mean over every draw it has met "
                  "(implicit averaging with memory: a lucky draw is found out by the next), not the last draw's",
                  boolean, neutral=False),
-    _added_later("training_strata", (False, False, False, False, False, False),
+    _added_later("training_strata", (False, False, False, False, False, False, True),
                  "whether the training starts are spread over strata of the distance range, one start in each "
                  "n-th of it (with racing, each of the raced parts covers the range), instead of "
                  "i.i.d.; faces, headings and reading errors stay as drawn, and every other set of pairs "
                  "(selection, report, test, judging) stays i.i.d.", boolean, neutral=False),
-    _added_later("race_pairs", (0, 0, 0, 0, 15, 15),
+    _added_later("race_pairs", (0, 0, 0, 0, 15, 15, 15),
                  "with fixed noise, racing: a new behaviour is scored first on this many of the training pairs, and "
                  "on the rest only if its mean there plus two standard errors reaches the elite's worst fitness; a "
                  "clear loser keeps its mean on the first pairs (0, at least the training pairs, or resampled "
                  "noise: every new behaviour on every pair)", lambda v: None if v != 1 and v >= 0 else
                  "0 or at least 2", neutral=0),
-    _added_later("race_resampled", (False, False, False, False, False, False),
+    _added_later("race_resampled", (False, False, False, False, False, False, True),
                  "with resampled noise, race too: on each fresh draw the survivors are scored on every pair first "
                  "and the elite's worst of them there is the cut the new behaviours are raced against (within a "
                  "draw, as with fixed noise); false: racing only with fixed noise", boolean, neutral=False),
-    _added_later("race_doubling", (False, False, False, False, False, False),
+    _added_later("race_doubling", (False, False, False, False, False, False, True),
                  "racing in doubling parts: a genome that passes the first race_pairs is scored on as many pairs "
                  "again and raced again after each doubling (15, 30, 60, … then the rest), so that one only "
                  "a little short of the cut stops halfway; false: after the first pairs, on all the rest",
                  boolean, neutral=False),
-    _added_later("champion_cache", (False, False, False, False, False, False),
+    _added_later("champion_cache", (False, False, False, False, False, False, True),
                  "with resampled noise, the champion pool's fitness on the fixed training trials is kept by "
                  "behaviour, so a member of the last pools is not scored there again (the same results, fewer "
                  "trials); false: the pool is scored every generation", boolean, neutral=False),
-    Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
+    Parameter("replace_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation by a new random command", at_least(0),
               stored=1.0),
-    Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
+    Parameter("operand_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of one operand by ±1", at_least(0),
               stored=1.0),
-    Parameter("pointer_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of a handler pointer by ±1",
+    Parameter("pointer_weight", (1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of a handler pointer by ±1",
               at_least(0), stored=1.0),
-    Parameter("opcode_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of the opcode by ±1", at_least(0),
+    Parameter("opcode_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0), "weight of mutation of the opcode by ±1", at_least(0),
               stored=0.0),
-    Parameter("insert_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    Parameter("insert_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
               "weight of linear-GP insertion: a random command enters, the ones after it shift (the last falls off)",
               at_least(0), stored=0.0),
-    Parameter("delete_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    Parameter("delete_weight", (0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
               "weight of linear-GP deletion: a command is removed and a NOP appended", at_least(0), stored=0.0),
-    _added_later("duplicate_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    _added_later("duplicate_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0),
                  "weight of duplication: a copy of the command enters beside it, the ones after shift (the last "
                  "falls off); a run of MOVEs, a blind approach, grows a step at a time", at_least(0), neutral=0.0),
-    _added_later("transpose_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    _added_later("transpose_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
                  "weight of block transposition: the command and up to three after it, within its segment, move "
                  "to another place of the same segment (a loop's body is the rest of its segment, so order is "
                  "meaning)", at_least(0), neutral=0.0),
-    _added_later("unroll_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    _added_later("unroll_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
                  "weight of unrolling and rolling: a LOOP k TIMES that ends its segment, over commands without a "
                  "loop, written out as its k copies (room from NOPs elsewhere), or such copies rolled back into a "
                  "loop; the same moves, turns and readings, so a shape that fills the genome can change form in "
                  "one step", at_least(0), neutral=0.0),
-    _added_later("insertion_room", ("last", "last", "last", "last", "last", "last"),
+    _added_later("insertion_room", ("last", "last", "last", "last", "last", "last", "nop"),
                  "how an insertion or a duplication makes room: the genome's last command falls off ('last'), or "
                  "the first NOP at or after it is overwritten and the code after that NOP is kept ('nop'; the last "
                  "falls off only in a genome with no NOP there)", one_of("last", "nop"), neutral="last"),
-    _added_later("pointer_ends", ("wrap", "wrap", "wrap", "wrap", "wrap", "wrap"),
+    _added_later("pointer_ends", ("wrap", "wrap", "wrap", "wrap", "wrap", "wrap", "reflect"),
                  "a handler pointer mutated past an end of 0..L: wraps to the other end ('wrap': L + 1 becomes 0, "
                  "which empties the main program) or reflects ('reflect': L + 1 becomes L − 1)",
                  one_of("wrap", "reflect"), neutral="wrap"),
-    Parameter("initial_nop_share", (1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11), "probability of NOP in a random command",
+    Parameter("initial_nop_share", (1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11, 1 / 11), "probability of NOP in a random command",
               PROBABILITY, stored=1 / 11),
-    Parameter("eva3_share", (0.25, 0.5, 0.5, 0.5, 0.5, 0.5),
+    Parameter("eva3_share", (0.25, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5),
               "probability that a random EVA operand is EVA 3 (1/4: uniform)", within(0.25, 1), stored=0.25),
-    Parameter("training_closeness_scale", (None, 3.0, 3.0, 3.0, 3.0, 3.0),
+    Parameter("training_closeness_scale", (None, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0),
               "closeness scale of the training fitness, a flatter reward that pays getting closer from further "
               "away (unset: the model's); retests, reports and yardsticks always use the model's fitness",
               positive_or_unset, stored=None),
-    _added_later("training_tail_weight", (0.0, 0.0, 0.5, 0.5, 0.5, 0.5),
+    _added_later("training_tail_weight", (0.0, 0.0, 0.5, 0.5, 0.5, 0.5, 0.0),
                  "a > 0: the flatter reward only as a tail, closeness · max(exp(−d/model scale), a · exp(−d/"
                  "training_closeness_scale)), so the trade of the last steps against their energy stays the "
                  "model's (0: the flatter reward everywhere)", PROBABILITY, neutral=0.0),
-    _added_later("shaping_generations", (0, 0, 0, 0, 0, 0),
+    _added_later("shaping_generations", (0, 0, 0, 0, 0, 0, 0),
                  "g > 0: the training reward is shaped (training_closeness_scale, the tails) only before generation "
                  "g, or with resampled noise before the first fresh draw at or after it; from then on the search "
                  "trains on the model's fitness, and what it keeps (the best so far, the archive) is rescored by it: "
                  "shaping finds the way to the goal, the model settles the trade near it (0: the whole run)",
                  at_least(0), neutral=0),
-    _added_later("training_tail_slope", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    _added_later("training_tail_slope", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.04),
                  "g > 0: a straight tail: within j = training_tail_join of the goal the model's closeness "
                  "exp(−d/model scale), beyond it exp(−j/model scale) − g·(d − j), below zero far enough, so that "
                  "every step nearer pays g · closeness_reward · step_length however far the start while the trade "
                  "near the goal stays the model's (0: none; with training_tail_weight > 0 the higher of the two "
                  "tails)", PROBABILITY, neutral=0.0),
-    _added_later("training_tail_join", (2.0, 2.0, 2.0, 2.0, 2.0, 2.0),
+    _added_later("training_tail_join", (2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 3.0),
                  "where the straight tail (training_tail_slope) leaves the model's reward: the distance from the "
                  "goal within which the reward is the model's", positive, neutral=2.0),
-    Parameter("final_selection_pairs", (0, 300, 300, 300, 300, 300),
+    Parameter("final_selection_pairs", (0, 300, 300, 300, 300, 300, 300),
               "at the end, the run's result is the best of its final elite on this many pairs of its training "
               "stream, by the model's fitness (0: the best by training fitness)", at_least(0, MAX_PAIRS), stored=0),
-    _added_later("final_selection_rounds", (1, 1, 1, 1, 1, 1),
+    _added_later("final_selection_rounds", (1, 1, 1, 1, 1, 1, 1),
                  "rounds of the final selection, successive halving: round r scores the candidates still in on "
                  "final_selection_pairs · 2^r further pairs and keeps the better half by their mean over every pair "
                  "so far, so the last few are told apart on thousands of pairs for little more than the first "
                  "round's cost (1: one round, the best on final_selection_pairs)", at_least(1, 12), neutral=1),
-    _added_later("final_selection_unseen", (False, False, False, True, False, False),
+    _added_later("final_selection_unseen", (False, False, False, True, False, False, False),
                  "whether those pairs are all unseen by the search, so that the result's score is an honest "
                  "estimate (false: they begin with the training pairs)", boolean, neutral=False),
-    _added_later("final_selection_archive", (False, False, False, False, False, False),
+    _added_later("final_selection_archive", (False, False, False, False, False, False, True),
                  "whether the final selection's candidates include the behaviour archive's members (the best "
                  "genome of each behaviour cell) beside the final elite and the best so far (with archive_share 0 "
                  "there is no archive)", boolean, neutral=False),
-    _added_later("report_pairs", (0, 0, 0, 0, 5000, 5000),
+    _added_later("report_pairs", (0, 0, 0, 0, 5000, 5000, 5000),
                  "at the end, the run's result is also scored on this many pairs of its training stream that "
                  "neither the search nor the final selection saw: its reported fitness, an honest estimate by which "
                  "a cell picks its best run (0: none; the cell picks by training fitness)", at_least(0, MAX_PAIRS),
                  neutral=0),
-    _added_later("archive_share", (0.0, 0.0, 0.2, 0.2, 0.2, 0.2),
+    _added_later("archive_share", (0.0, 0.0, 0.2, 0.2, 0.2, 0.2, 0.6),
                  "share of the offspring bred from a behaviour archive, the best genome of each cell of a grid of "
                  "sensing and acting descriptors (evolve.archive)", PROBABILITY, neutral=0.0),
-    _added_later("archive_rescore", (False, False, False, False, False, False),
+    _added_later("archive_rescore", (False, False, False, False, False, False, True),
                  "with resampled training noise, whether every fresh draw rescores the archive's members on it, so "
                  "that a member a lucky draw (or a short race) flattered stops holding its cell against newcomers "
                  "scored on other noise (false: a member keeps the score it entered with)", boolean, neutral=False),
@@ -442,6 +446,7 @@ CALIBRATED_V1 = GA_SETTINGS["calibrated-v1"]
 RESAMPLED = GA_SETTINGS["resampled"]
 RACED = GA_SETTINGS["raced"]
 RACED_DUP = GA_SETTINGS["raced-dup"]
+RESAMPLED_RACED = GA_SETTINGS["resampled-raced"]
 #: The default setting's parameters (``GAParams()`` equals it).
 DEFAULT_GA = GA_SETTINGS[DEFAULT_SETTING]
 PAPER_LITERAL = GA_SETTINGS["paper-literal"]
