@@ -5,6 +5,10 @@ five evolutionary runs (best program, training and test fitness, generations, ev
 the per-trial measures of random genomes and of every baseline family's programs, as SHA-256 of
 their float64 bytes. Any change that alters a single result fails here; the number of genome
 evaluations may only fall (a genome that runs the same commands as a known one is not evaluated).
+
+``tests/data/named_settings_reference.json`` holds short runs of named settings, written when each
+was named (``tests/data/make_named_reference.py``): every number of them, trials and commands
+included, is reproduced too.
 """
 
 from __future__ import annotations
@@ -41,6 +45,19 @@ def test_a_stored_run_is_reproduced_exactly(run):
     assert result.generations == run["generations"]
     # The cache on what a program can run saves evaluations, never adds any.
     assert int(result.logbook[-1].total_evaluations) <= run["evaluations"]
+
+
+NAMED = json.loads((Path(__file__).parent / "data" / "named_settings_reference.json").read_text())
+
+
+@pytest.mark.parametrize("run", NAMED["runs"], ids=lambda r: f"{r['ga_settings']}-{r['noise']}-{r['distance']}")
+def test_a_named_setting_reproduces_its_stored_run_exactly(run):
+    """Short runs of named settings (tests/data/make_named_reference.py), stored when the setting
+    was named: a later change to the code may make them faster, never different."""
+    from tests.data.make_named_reference import run_record
+
+    again = run_record(run["ga_settings"], run["noise"], tuple(run["distance"]), run["seed"], run["overrides"])
+    assert again == run
 
 
 def _digest(measures: np.ndarray) -> str:
