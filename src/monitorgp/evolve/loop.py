@@ -67,18 +67,37 @@ def next_generation(scorer: Scorer, state: GAState) -> tuple[GAState, LogRow]:
     elif scorer.params.archive_rescore and state.archive is not None and scorer.fresh_noise(g):
         state = replace(state, archive_fitness=scorer.archive_on_draw(state.archive, g, offspring, scored))
     champion = scorer.champion(offspring.commands, offspring.pointers, scored.fitness, state, g)
+    accepted = True
+    if scorer.params.confirmation_pairs and champion.fitness > state.best_fitness:
+        accepted, state = _confirmation(scorer, state, offspring, champion, g)
     spent = scorer.since(mark)
-    new = successor(scorer.params, state, offspring, scored, champion, spent)
+    new = successor(scorer.params, state, offspring, scored, champion, spent, accepted)
     return new, _row(new, scorer.params, spent.evaluations, time.perf_counter() - started, state.stagnation)
 
 
+def _confirmation(scorer: Scorer, state: GAState, offspring: Offspring, champion: Champion,
+                  generation: int) -> tuple[bool, GAState]:
+    """Whether a champion above the best so far is confirmed (GAParams.confirmation_pairs), and
+    the state with the failed challenger it remembers: one that failed before fails again
+    without being scored."""
+    challenger = (offspring.commands[champion.index], offspring.pointers[champion.index])
+    if state.rejected_commands is not None:
+        keys = scorer.keys_of(np.stack([challenger[0], state.rejected_commands]),
+                              np.stack([challenger[1], state.rejected_pointers]))
+        if keys[0] == keys[1]:
+            return False, state
+    if scorer.confirms(challenger, (state.best_commands, state.best_pointers), generation):
+        return True, replace(state, rejected_commands=None, rejected_pointers=None)
+    return False, replace(state, rejected_commands=challenger[0].copy(), rejected_pointers=challenger[1].copy())
+
+
 def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Scored, champion: Champion,
-              spent: Spent) -> GAState:
+              spent: Spent, accepted: bool = True) -> GAState:
     """The state after ``state``: the scored offspring, the best so far (replaced only by a strictly
-    better champion), the stagnation count, what scoring ``spent``, the archive and the champion
-    cache brought up to date."""
+    better champion, and one ``accepted`` by its confirmation), the stagnation count, what scoring
+    ``spent``, the archive and the champion cache brought up to date."""
     best, best_fitness = champion.index, champion.fitness
-    improved = best_fitness > state.best_fitness
+    improved = best_fitness > state.best_fitness and accepted
     commands, pointers = offspring.commands, offspring.pointers
     return GAState(
         generation=state.generation + 1, commands=commands, pointers=pointers, fitness=scored.fitness,
@@ -90,6 +109,7 @@ def successor(params: GAParams, state: GAState, offspring: Offspring, scored: Sc
         stagnation=0 if improved else state.stagnation + 1,
         evaluations=state.evaluations + spent.evaluations, trials=state.trials + spent.trials,
         executed_commands=_more(state.executed_commands, spent),
+        rejected_commands=state.rejected_commands, rejected_pointers=state.rejected_pointers,
         **_archive_fields(params, state.archive, commands, pointers, scored), **_memory(params, scored),
         **champion.cache,
     )

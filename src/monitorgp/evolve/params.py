@@ -268,6 +268,13 @@ TABLE: tuple[Parameter, ...] = (
     _added_later("archive_share", (0.0, 0.0, 0.2, 0.2, 0.2, 0.2, 0.6),
                  "share of the offspring bred from a behaviour archive, the best genome of each cell of a grid of "
                  "sensing and acting descriptors (evolve.archive)", PROBABILITY, neutral=0.0),
+    _added_later("confirmation_pairs", (0, 0, 0, 0, 0, 0, 0),
+                 "n > 0: a new best counts — becomes the best so far and resets the patience — only if, on n "
+                 "pairs of the training stream that no training, final selection or report uses, it beats the "
+                 "best so far by two standard errors of their per-pair difference; a challenger that failed is "
+                 "not tried again. Thousands of behaviours are scored on the same training pairs, so their "
+                 "record climbs by chance and would prolong the run (0: every record counts)",
+                 at_least(0, MAX_PAIRS), neutral=0),
     _added_later("archive_rescore", (False, False, False, False, False, False, True),
                  "with resampled training noise, whether every fresh draw rescores the archive's members on it, so "
                  "that a member a lucky draw (or a short race) flattered stops holding its cell against newcomers "
@@ -342,6 +349,7 @@ class GAParams:
     report_pairs: int = _field("report_pairs")
     archive_share: float = _field("archive_share")
     archive_rescore: bool = _field("archive_rescore")
+    confirmation_pairs: int = _field("confirmation_pairs")
 
     def __post_init__(self) -> None:
         for parameter in TABLE:
@@ -366,7 +374,7 @@ class GAParams:
     def check_fits(self, sim: SimParams) -> None:
         """Refuse (ValueError) a run whose trial sets would not fit the evaluator's noise-table
         limit under ``sim``'s step budget."""
-        for name in ("training_pairs", "test_pairs", "final_selection_pairs", "report_pairs"):
+        for name in ("training_pairs", "test_pairs", "final_selection_pairs", "report_pairs", "confirmation_pairs"):
             # the final selection's largest block is its last round's
             count = self.final_selection_pairs * 2 ** (self.final_selection_rounds - 1) \
                 if name == "final_selection_pairs" else getattr(self, name)

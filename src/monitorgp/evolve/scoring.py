@@ -149,6 +149,7 @@ class Scorer:
     # (generation, behaviour keys of its population): carried from one generation to the next, so
     # only the varied genomes' keys are computed; rebuilt from the state after a resume.
     _keys: tuple[int, list[bytes]] | None = field(default=None, repr=False)
+    _confirmation: Trials | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------------- trials
 
@@ -214,6 +215,16 @@ class Scorer:
         p = self.params
         return self.condition.trials(self.seed, p.report_pairs, self.sim,
                                      first=p.training_pairs + p.selection_span)
+
+    def confirmation_trials(self) -> Trials:
+        """GAParams.confirmation_pairs pairs of the training stream after the report's, which only
+        the confirmation of a new best scores on."""
+        p = self.params
+        if self._confirmation is None:
+            self._confirmation = self.condition.trials(
+                self.seed, p.confirmation_pairs, self.sim,
+                first=p.training_pairs + p.selection_span + p.report_pairs).widened()
+        return self._confirmation
 
     # ------------------------------------------------------------------------- accounting
 
@@ -428,6 +439,17 @@ class Scorer:
         slot = {keys[i]: k for k, i in enumerate(first)}
         return computed.rows(np.array([slot[key] for key in keys]))
 
+    def confirms(self, challenger: tuple[np.ndarray, np.ndarray], incumbent: tuple[np.ndarray, np.ndarray],
+                 generation: int) -> bool:
+        """Whether the challenger (commands, pointers) beats the incumbent on the confirmation
+        pairs by more than two standard errors of their per-pair difference, by the training
+        reward of generation ``generation`` (both scored there, in one call)."""
+        result = self._evaluate(np.stack([challenger[0], incumbent[0]]), np.stack([challenger[1], incumbent[1]]),
+                                self.confirmation_trials(), self.sim_at(generation))
+        rewards = self.trial_rewards(result, generation)
+        difference = rewards[0] - rewards[1]
+        return bool(difference.mean() > 2.0 * difference.std(ddof=1) / np.sqrt(len(difference)))
+
     def model_reward_from(self, state: GAState, generation: int) -> GAState:
         """``state`` as the search keeps it once it trains on the model's fitness, from generation
         ``generation`` (:attr:`shaping_ends`) on: the best so far rescored on the fixed training
@@ -438,7 +460,8 @@ class Scorer:
         archive = state.archive
         return replace(state, best_fitness=float(best[0]),
                        archive_fitness=None if archive is None else self.archive_on_draw(archive, generation),
-                       champion_commands=None, champion_pointers=None, champion_fitness=None)
+                       champion_commands=None, champion_pointers=None, champion_fitness=None,
+                       rejected_commands=None, rejected_pointers=None)
 
     def archive_on_draw(self, archive: Archive, generation: int, offspring: Offspring | None = None,
                         scored: Scored | None = None) -> np.ndarray:

@@ -54,6 +54,10 @@ class GAState:
     champion_commands: np.ndarray | None = None
     champion_pointers: np.ndarray | None = None
     champion_fitness: np.ndarray | None = None
+    # With GAParams.confirmation_pairs: the last challenger that failed its confirmation, not
+    # tried again (a champion persists for generations). None: none failed since the last best.
+    rejected_commands: np.ndarray | None = None
+    rejected_pointers: np.ndarray | None = None
     # Trials simulated so far: each scoring's genomes × the trials it was scored on, every scoring
     # counted (the cost no machine's speed changes). A checkpoint written before it existed
     # reads back as 0 and counts from there.
@@ -89,9 +93,9 @@ class GAState:
 
     _ARRAYS = ("commands", "pointers", "fitness", "best_commands", "best_pointers", "reading_driven", "cells",
                "archive_commands", "archive_pointers", "archive_fitness", "draws", "champion_commands", "champion_pointers",
-               "champion_fitness")
+               "champion_fitness", "rejected_commands", "rejected_pointers")
     _OPTIONAL = ("reading_driven", "cells", "archive_commands", "archive_pointers", "archive_fitness", "draws",
-                 "champion_commands", "champion_pointers", "champion_fitness")
+                 "champion_commands", "champion_pointers", "champion_fitness", "rejected_commands", "rejected_pointers")
     #: What checkpoints of removed levers (evolve.params.REMOVED_LEVERS) held: a scalar that must
     #: have its neutral value (shaping never ended), an array that must be absent (no lexicase).
     _REMOVED_SCALARS = {"shaping_ended": False}
