@@ -1420,3 +1420,64 @@ def test_shaping_ends_at_its_generation_and_the_search_goes_on_by_the_models_fit
     assert Scorer(CONDITION, 5, plain).shaping_ends is None
     assert (evolve(CONDITION, 5, replace(plain, max_generations=8)).state.to_bytes()
             == evolve(CONDITION, 5, replace(plain, max_generations=8, shaping_generations=0)).state.to_bytes())
+
+
+# ----------------------------------------------------------------------------- confirmation of a new best
+
+
+def test_a_confirmation_needs_two_standard_errors_on_pairs_no_other_scoring_uses():
+    from monitorgp.evolve import RESAMPLED_RACED, Scorer
+    from monitorgp.language import parse_program
+
+    params = replace(RESAMPLED_RACED, confirmation_pairs=400)
+    scorer = Scorer(Condition(0.2, (2.0, 10.0)), 3, params)
+    trials = scorer.confirmation_trials()
+    first = params.training_pairs + params.selection_span + params.report_pairs
+    drawn = Condition(0.2, (2.0, 10.0)).trials(3, 400, first=first)
+    assert np.array_equal(trials.pairs.start_x, drawn.pairs.start_x) and trials.complete
+    assert trials.source.first == first  # after the report's pairs, which follow the selection's
+
+    def genome(moves):  # SETCOURSEGOAL and that many MOVEs, NOPs after them: 30 commands
+        g = parse_program("MAIN:\n" + ("  SETCOURSEGOAL\n" + "  MOVE\n" * moves if moves else "")
+                          + "  NOP\n" * (30 - (moves + 1 if moves else 0)))
+        return g.commands, g.pointers
+
+    approach = genome(20)
+    nothing = genome(0)
+    before = scorer.trials
+    assert scorer.confirms(approach, nothing, 0)  # far better: confirmed
+    assert scorer.trials == before + 2 * 400  # both scored on every confirmation pair, counted
+    assert not scorer.confirms(nothing, approach, 0)  # worse
+    assert not scorer.confirms(approach, approach, 0)  # no better than itself
+    one_more = genome(21)
+    assert not scorer.confirms(one_more, approach, 0)  # a step nearer: within the noise of 400 pairs
+
+
+def test_confirmation_is_deterministic_across_threads_and_a_resume_and_shortens_a_run():
+    from monitorgp.evolve import RESAMPLED_RACED
+
+    base = replace(RESAMPLED_RACED, population=60, max_generations=120, stagnation_limit=30,
+                   final_selection_pairs=40, report_pairs=200)
+    params = replace(base, confirmation_pairs=300)
+
+    def rows(result):
+        return [r.deterministic() for r in result.logbook]
+
+    whole = evolve(CONDITION, 9, params, threads=1)
+    assert rows(evolve(CONDITION, 9, params, threads=2)) == rows(whole)
+    pieces, state, rejected = [], None, 0
+    while True:  # killed every 7 generations, resumed from the checkpoint's bytes
+        piece = evolve(CONDITION, 9, params, checkpoint=state, max_new_generations=7, threads=2)
+        pieces += rows(piece)
+        rejected += piece.state.rejected_commands is not None
+        state = GAState.from_bytes(piece.state.to_bytes())
+        if piece.stop_reason is not None:
+            break
+    assert pieces == rows(whole) and state.best_fitness == whole.best_fitness
+    assert rejected > 0  # some challenger failed and was remembered across a checkpoint
+    unconfirmed = evolve(CONDITION, 9, base, threads=1)
+
+    def records(result):
+        return sum(row.stagnation == 0 for row in result.logbook[1:])
+
+    assert records(whole) < records(unconfirmed)  # records the training pairs' noise made do not count

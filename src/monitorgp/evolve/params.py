@@ -348,8 +348,8 @@ class GAParams:
     final_selection_archive: bool = _field("final_selection_archive")
     report_pairs: int = _field("report_pairs")
     archive_share: float = _field("archive_share")
-    archive_rescore: bool = _field("archive_rescore")
     confirmation_pairs: int = _field("confirmation_pairs")
+    archive_rescore: bool = _field("archive_rescore")
 
     def __post_init__(self) -> None:
         for parameter in TABLE:
