@@ -66,20 +66,25 @@ def _training_set(condition: Condition, seed: int, pairs: int, sim: SimParams, n
 
     ``same_pairs``: these trials with other noise (the fixed training trials, whose pairs every
     draw of resampled noise shares), so that only the reading errors are drawn."""
-    key = (condition, seed, pairs, sim, noise_stream, strata)
+    def draw() -> Trials:
+        if same_pairs is not None:
+            return same_pairs.renoised(noise_stream)
+        found = condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream=noise_stream)
+        if strata:
+            found = stratified(found, condition.distance, strata, seed)
+        # Drawn in full at once: the run scores thousands of batches on these trials, and a batch
+        # with a trial that reads beyond a narrow table is run again (and a race's parts, views
+        # of the table, would each be widened apart).
+        return found.widened()
+
+    return _kept((condition, seed, pairs, sim, noise_stream, strata), draw)
+
+
+def _kept(key: tuple, draw) -> Trials:
+    """The trials kept under ``key`` by this process, drawn by ``draw()`` the first time."""
     found = _trial_sets.get(key)
     if found is None:
-        if same_pairs is not None:
-            found = same_pairs.renoised(noise_stream)
-        else:
-            found = condition.trials(seed, pairs, sim, TRAIN_STREAM, noise_stream=noise_stream)
-            if strata:
-                found = stratified(found, condition.distance, strata, seed)
-            # Drawn in full at once: the run scores thousands of batches on these trials, and a
-            # batch with a trial that reads beyond a narrow table is run again (and a race's
-            # parts, views of the table, would each be widened apart).
-            found = found.widened()
-        _trial_sets[key] = found
+        found = _trial_sets[key] = draw()
         while len(_trial_sets) > TRIAL_SETS_KEPT:
             _trial_sets.popitem(last=False)
     else:
@@ -221,9 +226,11 @@ class Scorer:
         the confirmation of a new best scores on."""
         p = self.params
         if self._confirmation is None:
-            self._confirmation = self.condition.trials(
-                self.seed, p.confirmation_pairs, self.sim,
-                first=p.training_pairs + p.selection_span + p.report_pairs).widened()
+            first = p.training_pairs + p.selection_span + p.report_pairs
+            # Kept with the training sets: a run resumed at every checkpoint would draw them again.
+            self._confirmation = _kept(
+                ("confirmation", self.condition, self.seed, p.confirmation_pairs, self.sim, first),
+                lambda: self.condition.trials(self.seed, p.confirmation_pairs, self.sim, first=first).widened())
         return self._confirmation
 
     # ------------------------------------------------------------------------- accounting
