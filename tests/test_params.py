@@ -171,7 +171,8 @@ def test_the_help_reads_its_values_from_the_table():
                                  dict(archive_share=1.5), dict(eva3_share=0.2), dict(resample_interval=0),
                                  dict(final_selection_unseen=1), dict(training_noise="sometimes"),
                                  dict(genome_length=0), dict(replace_weight=-1.0), dict(final_selection_rounds=0),
-                                 dict(final_selection_rounds=11)])
+                                 dict(final_selection_rounds=11), dict(confirmation_pairs=1),
+                                 dict(confirmation_pairs=-5)])
 def test_each_bad_value_is_refused_in_one_line_naming_its_field(bad):
     (name,) = bad
     with pytest.raises(ValueError) as refused:

@@ -274,7 +274,8 @@ TABLE: tuple[Parameter, ...] = (
                  "best so far by two standard errors of their per-pair difference; a challenger that failed is "
                  "not tried again. Thousands of behaviours are scored on the same training pairs, so their "
                  "record climbs by chance and would prolong the run (0: every record counts)",
-                 at_least(0, MAX_PAIRS), neutral=0),
+                 lambda v: None if (v == 0 or 2 <= v <= MAX_PAIRS) else f"0 or at least 2 and at most {MAX_PAIRS}",
+                 neutral=0),
     _added_later("archive_rescore", (False, False, False, False, False, False, True),
                  "with resampled training noise, whether every fresh draw rescores the archive's members on it, so "
                  "that a member a lucky draw (or a short race) flattered stops holding its cell against newcomers "

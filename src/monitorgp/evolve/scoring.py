@@ -21,6 +21,7 @@ parallelism enters.
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
@@ -80,7 +81,7 @@ def _training_set(condition: Condition, seed: int, pairs: int, sim: SimParams, n
     return _kept((condition, seed, pairs, sim, noise_stream, strata), draw)
 
 
-def _kept(key: tuple, draw) -> Trials:
+def _kept(key: tuple, draw: Callable[[], Trials]) -> Trials:
     """The trials kept under ``key`` by this process, drawn by ``draw()`` the first time."""
     found = _trial_sets.get(key)
     if found is None:
