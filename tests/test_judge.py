@@ -14,7 +14,7 @@ from monitorgp.config import to_dict
 from monitorgp.experiment import Store, pick_best_run
 from monitorgp.experiment.design import experiment_from_definition
 from monitorgp.language import GenomeBatch, parse_program
-from monitorgp.sim import JUDGING_STREAM, evaluate
+from monitorgp.sim import CHOOSING_STREAM, JUDGING_STREAM, evaluate
 from monitorgp.studies import judge_cells, judged_verdict, judging_seed
 from monitorgp.yardsticks import CellYardsticks
 
@@ -55,13 +55,20 @@ def test_each_cell_is_judged_against_the_best_program_known_for_it(atlas_store):
                            experiment.sim).fitness
         own, candidates, nothing = fitness[: len(records)], fitness[len(records) : -1], fitness[-1]
         assert judged.nothing == pytest.approx(nothing)
-        # The best known is at least every tuned baseline and every run of the condition, and is one of them.
-        assert judged.best_known == pytest.approx(candidates.max())
+        # The best known is chosen among every tuned baseline and every run of the condition on
+        # pairs of its own (the same seed, another stream), and measured on the judging pairs.
+        choosing = condition.trials(judging_seed(condition), PAIRS, experiment.sim, stream=CHOOSING_STREAM)
+        assert not np.array_equal(choosing.pairs.start_x, trials.pairs.start_x)
+        chosen = evaluate(GenomeBatch.from_genomes([parse_program(p) for p in known]), choosing,
+                          experiment.sim).fitness
+        best = int(np.argmax(chosen))
+        assert judged.best_known == pytest.approx(candidates[best])
+        assert judged.best_on_judging == pytest.approx(candidates.max())
+        assert judged.best_on_judging >= judged.best_known
         assert judged.best_known_source.startswith(("tuned ", "run "))
-        margin = candidates.max() - nothing
+        margin = candidates[best] - nothing
         assert margin > 0
         assert judged.shares == pytest.approx(list((own - nothing) / margin))
-        assert max(judged.shares) <= 1.0 + 1e-9  # its runs are among the known programs
         assert all(e >= 0 for e in judged.share_errors)
         # The picked run is the one the cell picks, and its optimism is picking − judged fitness.
         picked = records.index(pick_best_run(records))
@@ -79,6 +86,8 @@ def test_each_cell_is_judged_against_the_best_program_known_for_it(atlas_store):
     assert verdict["mean_optimism"] == pytest.approx(np.mean(optimism), abs=0.005)
     assert verdict["optimism_within_two_se"] == (abs(np.mean(optimism))
                                                  <= 2 * np.std(optimism, ddof=1) / np.sqrt(len(optimism)))
+    assert verdict["mean_bar_flattery"] == pytest.approx(np.mean([c.best_on_judging - c.best_known for c in cells]),
+                                                         abs=0.005)
 
 
 def _judge(*args):
@@ -99,6 +108,7 @@ def test_the_judge_command_prints_the_cells_and_the_verdict(atlas_store, tmp_pat
     assert text.returncode == 0, text.stderr
     assert "picked run >= 95%" in text.stdout and "w=0, d=1-4" in text.stdout
     assert "commands/run" in text.stdout and " commands executed (the model's count" in text.stdout
+    assert f"best known chosen on {PAIRS} other pairs" in text.stdout
     assert db.read_bytes() == before  # judging writes nothing
     import inspect
 
@@ -113,3 +123,31 @@ def test_the_judge_command_prints_the_cells_and_the_verdict(atlas_store, tmp_pat
         assert bad.returncode == 2, args
         assert bad.stderr.count("\n") == 1 and expected in bad.stderr and "Traceback" not in bad.stderr
     assert not (tmp_path / "none.db").exists()
+
+
+def test_the_best_known_is_chosen_apart_from_the_pairs_that_measure_it(atlas_store):
+    # On few pairs the luckiest program on the judging pairs is often not the one the choosing
+    # pairs pick: the bar is then the chosen program's judged fitness, below the luckiest one's.
+    db, _, source_id, _ = atlas_store
+    pairs = 13
+    with Store.open(db, readonly=True) as store:
+        experiment = _source(store, source_id)
+        cells = judge_cells(store, source_id, experiment, pairs)
+        every_run = [r for r in store.runs() if r.finished]
+        tuned = [CellYardsticks.from_dict(d) for e in store.experiments()
+                 if e["definition"].get("sim") == to_dict(experiment.sim) for d in store.yardsticks(e["id"]).values()]
+    flattered = 0
+    for cell, judged in zip(experiment.cells(), cells, strict=True):
+        c = cell.condition
+        known = [b.program for y in tuned if (y.noise, tuple(y.distance)) == (c.noise, c.distance)
+                 for b in y.baselines] + [r.best_program for r in every_run if r.definition["condition"]["noise"] == c.noise
+                                          and tuple(r.definition["condition"]["distance"]) == c.distance
+                                          and r.definition["sim"] == to_dict(experiment.sim)]
+        batch = GenomeBatch.from_genomes([parse_program(p) for p in known])
+        on = {stream: evaluate(batch, c.trials(judging_seed(c), pairs, experiment.sim, stream=stream),
+                               experiment.sim).fitness for stream in (JUDGING_STREAM, CHOOSING_STREAM)}
+        assert judged.best_known == pytest.approx(on[JUDGING_STREAM][int(np.argmax(on[CHOOSING_STREAM]))])
+        assert judged.best_on_judging == pytest.approx(on[JUDGING_STREAM].max())
+        flattered += judged.best_on_judging > judged.best_known + 1e-9
+    assert flattered >= 1
+    assert judged_verdict(cells)["mean_bar_flattery"] > 0

@@ -8,7 +8,7 @@ import pytest
 from monitorgp.experiment import Store
 from monitorgp.experiment.design import experiment_from_definition
 from monitorgp.language import GenomeBatch, parse_program
-from monitorgp.sim import JUDGING_STREAM, TEST_STREAM, evaluate, kernel
+from monitorgp.sim import CHOOSING_STREAM, JUDGING_STREAM, TEST_STREAM, evaluate, kernel
 from monitorgp.studies.margin import (
     best_share_error,
     cell_margins,
@@ -139,11 +139,14 @@ def test_the_judged_criterion_of_a_stored_study_is_against_the_best_program_know
             genomes = [parse_program(p) for p in candidates + [r.best_program for r in records]]
             genomes.append(parse_program(format_program(strategies.load("nothing"))))
             fitness = evaluate(GenomeBatch.from_genomes(genomes), trials, experiment.sim).fitness
-            best_known, nothing = fitness[: len(candidates)].max(), fitness[-1]
+            # The best known: chosen on the choosing pairs, measured on the judging pairs.
+            chosen = evaluate(GenomeBatch.from_genomes(genomes[: len(candidates)]),
+                              c.trials(judging_seed(c), pairs, experiment.sim, stream=CHOOSING_STREAM),
+                              experiment.sim).fitness
+            best_known, nothing = fitness[int(np.argmax(chosen))], fitness[-1]
             assert j.best_known == pytest.approx(best_known) and j.nothing == pytest.approx(nothing)
             evolved = fitness[len(candidates) : -1]
             assert j.shares == pytest.approx(list((evolved - nothing) / (best_known - nothing)))
-            assert max(j.shares) <= 1 + 1e-9  # no run beats the best known program: it is one of them
             assert records[j.picked] is not None and j.picked == records.index(pick_best_run(records))
             assert j.optimism == pytest.approx(records[j.picked].picking_fitness - evolved[j.picked])
             assert j.picked_share_se > 0 or j.margin <= 0

@@ -24,9 +24,11 @@ def judge(
 ) -> None:
     """Judge each cell's runs on fresh pairs against the best program known for the cell: the best of
     its tuned baselines and of every run stored for the same condition and model, under any GA
-    setting. Prints the share of the best known margin reached by the run the cell picks and by the
-    median run (each ± one standard error), how much the picking fitness flattered the pick, and the
-    cost of a run: trials, and the commands they executed (a cost no machine changes).
+    setting, chosen on as many other fresh pairs (so that the bar is not the luckiest of many means
+    on the pairs that measure it). Prints the share of the best known margin reached by the run the
+    cell picks and by the median run (each ± one standard error), how much the picking fitness
+    flattered the pick, and the cost of a run: trials, and the commands they executed (a cost no
+    machine changes).
 
     Docs: docs/trust.md.
     """
@@ -67,6 +69,8 @@ def judge(
         typer.echo(f"cost of a run (mean over the cells): {v['mean_trials_per_run'] / 1e6:.1f} M trials, "
                    f"{command_count(v['mean_commands_per_run'])} commands executed (the model's count, the same "
                    "on any machine)")
+    typer.echo(f"best known chosen on {pairs} other pairs; chosen on the judging pairs themselves the bar would "
+               f"read {v['mean_bar_flattery']:+.2f} higher, on average over the cells")
     if v["optimism_se"] is not None:
         honest = "within" if v["optimism_within_two_se"] else "beyond"
         typer.echo(f"picking fitness - judged fitness of the picked runs: {v['mean_optimism']:+.2f} ± "

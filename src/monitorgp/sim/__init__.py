@@ -41,6 +41,7 @@ from .policy import (
     run_policy,
 )
 from .world import (
+    CHOOSING_STREAM,
     JUDGING_STREAM,
     MAX_SEED,
     NOISE_WIDTH,
@@ -78,6 +79,7 @@ __all__ = [
     "STORED_BASE",
     "END_REASONS",
     "MEASURE_NAMES",
+    "CHOOSING_STREAM",
     "JUDGING_STREAM",
     "MAX_SEED",
     "NOISE_WIDTH",

@@ -37,9 +37,13 @@ _STRATA_DOMAIN = 3
 #: Stream numbers: training pairs of a run, and test pairs of a condition. (Stream 2 is the
 #: yardsticks' simulated pairs.) Judging pairs: many fresh pairs of a condition on which the
 #: analysis measures a program's share of the margin precisely; no run or tuned baseline sees them.
+#: Choosing pairs: as many again, of the judging seed, on which the judge chooses a cell's best
+#: known program, so that the bar a share is measured against is not the largest of many noisy
+#: means on the pairs it is measured on.
 TRAIN_STREAM = 0
 TEST_STREAM = 1
 JUDGING_STREAM = 3
+CHOOSING_STREAM = 4
 #: The judging pairs' seed domain (Condition.judging_seed).
 _JUDGING_DOMAIN = 26
 
@@ -443,6 +447,11 @@ class Condition:
     def judging_trials(self, count: int, params: SimParams = DEFAULT_PARAMS) -> Trials:
         """The condition's judging pairs: fresh pairs no run, tuning or test saw."""
         return self.trials(self.judging_seed(), count, params, stream=JUDGING_STREAM)
+
+    def choosing_trials(self, count: int, params: SimParams = DEFAULT_PARAMS) -> Trials:
+        """The condition's choosing pairs: fresh pairs, apart from the judging pairs, on which the
+        judge chooses the best known program that the judging pairs then measure."""
+        return self.trials(self.judging_seed(), count, params, stream=CHOOSING_STREAM)
 
     def label(self) -> str:
         lo, hi = self.distance

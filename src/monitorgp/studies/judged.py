@@ -6,9 +6,11 @@ the optimum from one well below it. Here every program is judged on ``JUDGING_PA
 of the cell — the judging stream, seeded by the condition alone, so that no run, no tuning and no
 experiment saw them and every setting is judged on the same pairs:
 
-* the *best known program* of a cell is the best, on the judging pairs, of its tuned baselines
-  (the families of the cell's stored yardsticks, which are limited to what a genome can express)
-  and of every finished run stored for the same condition and model, under any GA setting;
+* the *best known program* of a cell is the best, on the cell's *choosing pairs* (as many fresh
+  pairs again, of the condition's seed on a stream of their own), of its tuned baselines (the
+  families of the cell's stored yardsticks, which are limited to what a genome can express) and of
+  every finished run stored for the same condition and model, under any GA setting; the judging
+  pairs then measure it, as they measure every run;
 * the *best known margin* is the best known program's fitness minus doing nothing's;
 * a run's *share* is its program's fitness minus doing nothing, over that margin;
 * the *picked run* is the one the cell picks (experiment.pick_best_run: by the reported fitness
@@ -19,9 +21,13 @@ and the best known program on the same pairs, over the margin. The honesty of th
 is the mean over cells of (picking fitness − judged fitness) of the picked run, with its standard
 error: a fitness that a lucky fit inflates shows as a mean well above 0.
 
-The best known program is itself the best of many on the judging pairs, so its judged fitness is
-slightly flattered; with 5000 pairs that is a fraction of a point, and it makes the shares a little
-conservative, never generous.
+Why the best known is chosen on pairs of its own: chosen on the judging pairs, the bar would be
+the largest of a hundred or more noisy means on the very pairs that measure it — the winner's
+curse. Measured on the region of docs/calibration.md (12 cells, 130–170 distinct programs a cell,
+5000 pairs), that flattered the bar by up to 8.4 points, 7% of the cell's margin, where many
+programs are nearly as good; and it made every share smaller, never larger. Chosen apart, the
+best known program may be beaten on the judging pairs by a run (a share above 1), and a cell's
+``best_on_judging`` says what the flattered bar would have read.
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ class JudgedCell:
     nothing: float  # doing nothing, judged
     best_known: float  # the best known program, judged
     best_known_source: str  # "tuned <family>" or "run <id>"
+    best_on_judging: float  # the best of the same programs on the judging pairs themselves: the flattered bar
     shares: list[float]  # the experiment's runs, in replicate order
     share_errors: list[float]
     picked: int  # index in ``shares`` of the run the cell picks
@@ -102,6 +109,7 @@ class JudgedCell:
         return {
             "cell": self.condition.label(), "runs": len(self.shares), "nothing": round(self.nothing, 1),
             "best_known": round(self.best_known, 1), "best_known_source": self.best_known_source,
+            "best_on_judging": round(self.best_on_judging, 1),
             "picked_share": round(self.picked_share, 3), "picked_share_se": round(self.picked_share_se, 3),
             "median_share": round(self.median_share, 3), "median_share_se": round(self.median_share_se, 3),
             "picked_by": "reported" if self.picked_reported else "training",
@@ -155,7 +163,8 @@ def judge_cells(store: Store, experiment_id: int, experiment: Experiment,
         judged = score(programs, condition.judging_trials(pairs, experiment.sim), experiment.sim)
         fitness = judged.per_trial
         known = fitness[: len(candidates)].mean(axis=1)
-        best = int(np.argmax(known))
+        chosen = score(programs[: len(candidates)], condition.choosing_trials(pairs, experiment.sim), experiment.sim)
+        best = int(np.argmax(chosen.fitness))
         evolved, nothing = fitness[len(candidates) :], float(judged.nothing_per_trial.mean())
         margin = float(known[best]) - nothing
         means = evolved.mean(axis=1)
@@ -169,6 +178,7 @@ def judge_cells(store: Store, experiment_id: int, experiment: Experiment,
         picked = records.index(picked_record)
         out.append(JudgedCell(
             condition=condition, nothing=nothing, best_known=float(known[best]), best_known_source=candidates[best],
+            best_on_judging=float(known.max()),
             shares=shares, share_errors=errors, picked=picked, picking_fitness=picked_record.picking_fitness,
             picked_judged=float(means[picked]), picked_reported=picked_record.reported_fitness is not None,
             trials=[r.trials for r in records], commands=[r.commands for r in records],
@@ -199,4 +209,6 @@ def judged_verdict(cells: list[JudgedCell], picked_target: float = PICKED_TARGET
         "optimism_within_two_se": None if optimism_se is None else bool(abs(optimism.mean()) <= 2 * optimism_se),
         "mean_trials_per_run": None if None in trials else round(float(np.mean(trials))),
         "mean_commands_per_run": None if None in commands else round(float(np.mean(commands))),
+        # What choosing the best known on the judging pairs themselves would have added to the bar.
+        "mean_bar_flattery": round(float(np.mean([c.best_on_judging - c.best_known for c in cells])), 2),
     }
