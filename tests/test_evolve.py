@@ -467,6 +467,39 @@ def test_transposition_moves_a_block_within_its_segment():
             assert sorted(map(tuple, commands[i, lo:hi].tolist())) == sorted(map(tuple, before[i, lo:hi].tolist()))
 
 
+def test_block_duplication_copies_a_block_before_itself_within_its_segment():
+    from monitorgp.evolve.operators import DUPLICATE_BLOCK, duplicate_block
+
+    a, b, c, d, e, n = ([Op.MOVE, 0, 0], [Op.TURNLEFT, 0, 0], [Op.TURNRIGHT, 0, 0], [Op.SETCOURSEGOAL, 0, 0],
+                        [Op.MONITOR, 3, 0], [Op.NOP, 0, 0])
+    genome = np.array([d, a, b, c, e, n, n, n])
+    pointers = np.array([4, 8, 8])  # main 0..3, the EVA 1 handler 4..7
+    g, p = genome.copy(), pointers.copy()
+    duplicate_block(g, p, 1, 2, True)  # [a b] twice; the shift ends in the handler's first NOP
+    assert g.tolist() == [d, a, b, a, b, c, e, n] and p.tolist() == [6, 8, 8]
+    g, p = genome.copy(), pointers.copy()
+    duplicate_block(g, p, 2, 4, True)  # cut at the end of the main program: [b c]
+    assert g.tolist() == [d, a, b, c, b, c, e, n] and p.tolist() == [6, 8, 8]
+    g, p = genome.copy(), pointers.copy()
+    duplicate_block(g, p, 1, 3, False)  # without room from NOPs the last commands fall off
+    assert g.tolist() == [d, a, b, c, a, b, c, e] and p.tolist() == [7, 8, 8]
+    # the step it is for: three more blind MOVEs before a reduction, in one mutation
+    ladder = np.array([d, a, a, [Op.LOOP_TIMES, 4, 0], e, [Op.LOOP_EVA, 3, 0], a, n, n, n, n])
+    lp = np.array([11, 11, 11])
+    duplicate_block(ladder, lp, 1, 1, True)  # 3 MOVEs
+    duplicate_block(ladder, lp, 1, 3, True)  # 6
+    assert [int(x) for x in ladder[:7, 0]] == [Op.SETCOURSEGOAL, *[Op.MOVE] * 6]
+    assert [int(x) for x in ladder[7:, 0]] == [Op.LOOP_TIMES, Op.MONITOR, Op.LOOP_EVA, Op.MOVE]
+    # through mutate, alone: genomes stay canonical, and nothing is lost but what room demands
+    rng = np.random.default_rng(15)
+    commands, pointers = initial_population(rng, 300, 30, DEFAULT_LANGUAGE)
+    weights = tuple(1.0 if k == DUPLICATE_BLOCK else 0.0 for k in range(DUPLICATE_BLOCK + 1))
+    before = commands.copy()
+    changed = mutate(rng, commands, pointers, 0.05, weights, insertion_room="nop")
+    assert changed.mean() > 0.5 and is_canonical(commands, pointers, 30)
+    assert (commands != before).any(axis=(1, 2)).mean() > 0.5
+
+
 def _same_but_steps(a, b):
     """Whether two programs' evaluations agree in everything but the steps taken."""
     from monitorgp.sim import kernel
@@ -536,7 +569,7 @@ def test_unrolling_and_rolling_keep_what_a_program_does(seed, length, nop_share)
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), length=st.integers(1, 40), rate=st.floats(0.0, 1.0),
        room=st.sampled_from(["last", "nop"]), ends=st.sampled_from(["wrap", "reflect"]),
-       weights=st.lists(st.floats(0.0, 2.0), min_size=9, max_size=9).filter(lambda w: sum(w) > 0))
+       weights=st.lists(st.floats(0.0, 2.0), min_size=10, max_size=10).filter(lambda w: sum(w) > 0))
 def test_every_mutation_keeps_genomes_canonical_and_pointers_in_range(seed, length, rate, room, ends, weights):
     rng = np.random.default_rng(seed)
     commands, pointers = initial_population(rng, 20, length, DEFAULT_LANGUAGE)
@@ -546,8 +579,8 @@ def test_every_mutation_keeps_genomes_canonical_and_pointers_in_range(seed, leng
 
 def test_the_variation_levers_are_deterministic_across_threads_and_a_resume():
     params = replace(SMALL, max_generations=14, insert_weight=1.0, duplicate_weight=1.0, transpose_weight=1.0,
-                     unroll_weight=1.0, insertion_room="nop", pointer_ends="reflect", mutation_rate=0.05,
-                     training_strata=True)
+                     unroll_weight=1.0, block_duplicate_weight=1.0, insertion_room="nop", pointer_ends="reflect",
+                     mutation_rate=0.05, training_strata=True)
     def rows(result):
         return [r.deterministic() for r in result.logbook]
 
@@ -558,9 +591,11 @@ def test_the_variation_levers_are_deterministic_across_threads_and_a_resume():
     assert (rest.best_genome, rest.best_fitness) == (whole.best_genome, whole.best_fitness)
     assert rows(piece) + rows(rest) == rows(whole)
     # and they change the search: the same seed without them goes another way
-    plain = evolve(CONDITION, 6, replace(params, transpose_weight=0.0, unroll_weight=0.0, insertion_room="last",
-                                         pointer_ends="wrap", training_strata=False), threads=1)
+    plain = evolve(CONDITION, 6, replace(params, transpose_weight=0.0, unroll_weight=0.0, block_duplicate_weight=0.0,
+                                         insertion_room="last", pointer_ends="wrap", training_strata=False), threads=1)
     assert rows(plain) != rows(whole)
+    without_blocks = evolve(CONDITION, 6, replace(params, block_duplicate_weight=0.0), threads=1)
+    assert rows(without_blocks) != rows(whole)
 
 
 def test_training_fitness_can_be_shaped_but_retests_use_the_model():
@@ -583,7 +618,7 @@ def test_paper_literal_settings_are_spec_section_6():
 
     assert (P.population, P.mutation_rate, P.crossover_rate, P.elite_fraction, P.tournament_size) == (800, 1 / 500, 0.1, 0.1, 2)
     assert (P.stagnation_limit, P.max_generations, P.training_pairs, P.training_noise) == (120, 1000, 15, "fixed")
-    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert P.mutation_weights == (1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert (P.insertion_room, P.pointer_ends, P.final_selection_archive) == ("last", "wrap", False)
     assert (P.eva3_share, P.training_closeness_scale, P.max_mutation_rate, P.max_crossover_rate) == (0.25, None, 1 / 30, 0.5)
     assert P.reading_niche_fraction == 0
@@ -602,11 +637,13 @@ def test_the_stored_base_holds_every_added_setting_at_its_neutral_value():
         assert getattr(STORED_BASE, f.name) == f.metadata["neutral"], f.name
 
 
-def test_the_resampled_raced_setting_is_deterministic_across_threads_and_a_resume():
-    from monitorgp.evolve import RESAMPLED_RACED
+@pytest.mark.parametrize("setting", ["resampled-raced", "confirmed"])
+def test_the_resampled_raced_settings_are_deterministic_across_threads_and_a_resume(setting):
+    from monitorgp.evolve import GA_SETTINGS
 
     # Small, but over three draws of noise (generations 0, 20 and 40) and the final choice.
-    params = replace(RESAMPLED_RACED, population=60, max_generations=45, final_selection_pairs=40, report_pairs=200)
+    params = replace(GA_SETTINGS[setting], population=60, max_generations=45, final_selection_pairs=40,
+                     report_pairs=200)
 
     def rows(result):
         return [r.deterministic() for r in result.logbook]

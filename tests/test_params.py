@@ -59,6 +59,9 @@ def test_the_named_settings_differ_where_the_docs_say():
                             "training_strata", "insertion_room", "pointer_ends", "transpose_weight", "unroll_weight",
                             "training_tail_weight", "training_tail_slope", "training_tail_join", "archive_share",
                             "archive_rescore", "final_selection_archive"}
+    assert differ["confirmed"] - differ["resampled-raced"] == {"confirmation_pairs", "block_duplicate_weight"}
+    assert {p.name for p in TABLE if p.value("confirmed") != p.value("resampled-raced")} == {
+        "confirmation_pairs", "block_duplicate_weight"}
 
 
 def test_the_docs_table_is_the_parameter_table():
@@ -79,6 +82,7 @@ STORED_BEFORE = {
     "training_strata": False, "race_pairs": 0, "race_resampled": False, "race_doubling": False, "champion_cache": False,
     "replace_weight": 1.0, "operand_weight": 1.0, "pointer_weight": 1.0, "opcode_weight": 0.0,
     "insert_weight": 0.0, "delete_weight": 0.0, "duplicate_weight": 0.0, "transpose_weight": 0.0, "unroll_weight": 0.0,
+    "block_duplicate_weight": 0.0,
     "insertion_room": "last", "pointer_ends": "wrap", "initial_nop_share": 1 / 11,
     "eva3_share": 0.25,
     "training_closeness_scale": None, "training_tail_weight": 0.0, "training_tail_slope": 0.0,

@@ -6,6 +6,7 @@ from .operators import warm_up
 from .params import (
     CALIBRATED,
     CALIBRATED_V1,
+    CONFIRMED,
     DEFAULT_GA,
     DEFAULT_SETTING,
     GA_SETTINGS,
@@ -32,6 +33,7 @@ __all__ = [
     "LOG_FIELDS",
     "CALIBRATED",
     "CALIBRATED_V1",
+    "CONFIRMED",
     "DEFAULT_GA",
     "DEFAULT_SETTING",
     "GA_SETTINGS",

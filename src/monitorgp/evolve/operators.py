@@ -20,8 +20,10 @@ from numba import njit
 
 from ..language import DEFAULT_LANGUAGE, EVA_OBSTACLE_AHEAD, OPCODE_COUNT, Language, Op
 
-MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete", "duplicate", "transpose", "unroll")
-REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE, DUPLICATE, TRANSPOSE, UNROLL = range(len(MUTATION_KINDS))
+MUTATION_KINDS = ("replace", "operand", "pointer", "opcode", "insert", "delete", "duplicate", "transpose", "unroll",
+                  "duplicate_block")
+REPLACE, OPERAND, POINTER, OPCODE, INSERT, DELETE, DUPLICATE, TRANSPOSE, UNROLL, DUPLICATE_BLOCK = range(
+    len(MUTATION_KINDS))
 #: How an insertion or a duplication makes room: the genome's last command falls off, or the
 #: first NOP at or after the new command is overwritten (the last falls off only in a genome
 #: with no NOP there), so that the code after it is kept: linear GP's maximum-length rule.
@@ -29,7 +31,7 @@ INSERTION_ROOMS = ("last", "nop")
 #: What a pointer mutation does past an end of 0..L: wraps to the other end (L + 1 → 0, which
 #: empties the main program), or reflects (L + 1 → L − 1).
 POINTER_ENDS = ("wrap", "reflect")
-#: The most commands a transposition moves.
+#: The most commands a transposition moves, and a block duplication copies.
 MAX_TRANSPOSED = 4
 
 
@@ -216,7 +218,9 @@ def mutate(
     MAX_TRANSPOSED − 1 commands after it, within its segment, move to another place of the same
     segment: a loop's body is the rest of its segment, so the order of commands is meaning);
     unroll or roll it (:func:`unroll_or_roll`: a trailing ``LOOP k TIMES`` written out as its
-    copies, or copies rolled into one). Weights of kinds beyond those given are 0 (a kind of weight 0 changes no draw: the choice of
+    copies, or copies rolled into one); duplicate the block of it and up to MAX_TRANSPOSED − 1
+    commands after it, within its segment (:func:`duplicate_block`: the copy enters before the
+    block, shifting as insertions do). Weights of kinds beyond those given are 0 (a kind of weight 0 changes no draw: the choice of
     kind reads the same uniforms).
 
     ``insertion_room`` and ``pointer_ends`` (INSERTION_ROOMS, POINTER_ENDS) choose how an
@@ -295,6 +299,8 @@ def _mutate_at(rng, commands, pointers, where, kinds, moduli, nop_share, forced_
             transpose_commands(commands[i], pointers[i], j, size, to)
         elif kind == UNROLL:
             unroll_or_roll(commands[i], pointers[i], j, moduli[_LOOP_TIMES, 0])
+        elif kind == DUPLICATE_BLOCK:
+            duplicate_block(commands[i], pointers[i], j, rng.integers(1, MAX_TRANSPOSED + 1), into_nop)
 
 
 @njit(cache=True)
@@ -321,6 +327,21 @@ def insert_command(commands, pointers, j, op, a, b, into_nop=False):
         # a segment starting in j+1..end starts one later; a pointer of L stays L
         if j < pointers[k] <= end:
             pointers[k] += 1
+
+
+@njit(cache=True)
+def duplicate_block(commands, pointers, j, size, into_nop=False):
+    """Tandem duplication of one genome, in place: the block of ``size`` commands from j (cut at
+    the end of j's segment) is copied, and the copy enters before it, one insertion a command
+    (:func:`insert_command`), so the segment holds the block twice. Where a step of a strategy is
+    several commands at once (a reduction of gain g gains by g more blind MOVEs, and loses or
+    stands still by fewer), one duplication takes the whole step."""
+    length = commands.shape[0]
+    _, end = segment_of(pointers, length, j)
+    size = min(size, end - j)
+    block = commands[j : j + size].copy()
+    for t in range(size - 1, -1, -1):
+        insert_command(commands, pointers, j, block[t, 0], block[t, 1], block[t, 2], into_nop)
 
 
 @njit(cache=True)

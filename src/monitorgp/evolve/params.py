@@ -16,7 +16,7 @@ mutation that duplicates a command (a blind approach grows a step at a time).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 from ..config import ConfigError, added_later, build
@@ -31,7 +31,8 @@ MAX_GENOME_LENGTH = 10_000
 MAX_POPULATION = 100_000
 
 #: The named settings, in the order of the table's columns.
-SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup", "resampled-raced")
+SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup", "resampled-raced",
+                 "confirmed")
 SETTING_MEANINGS = {
     "paper-literal": "the paper's GA exactly (docs/spec.md §6): 15 training pairs, mutation 1/500, patience 120",
     "calibrated-v1": "calibrated on 60 training pairs, without the shaped tail or the behaviour archive",
@@ -47,6 +48,13 @@ SETTING_MEANINGS = {
                        "variation that keeps the code, starts in strata, a straight tail of the reward, a larger "
                        "archive rescored on every draw and the final choice over it: a typical run nearer the "
                        "cell's best, at more wall time (docs/calibration.md)",
+    "confirmed": "resampled-raced in which a new best counts only if 1000 pairs of its own confirm it, and a "
+                 "block of commands can be duplicated: its median run as near the cell's best as resampled-raced's, "
+                 "at raced-dup's wall time and fewer trials (docs/calibration.md)",
+}
+#: Named settings written as another's column with a few values changed: (that setting, the changes).
+DERIVED_SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "confirmed": ("resampled-raced", {"confirmation_pairs": 1000, "block_duplicate_weight": 1.0}),
 }
 DEFAULT_SETTING = "raced-dup"
 
@@ -119,8 +127,9 @@ def _added_later(name, values, meaning, check, neutral):
     return Parameter(name, values, meaning, check, stored=neutral, added_later=True)
 
 
+# The columns written out (DERIVED_SETTINGS adds the rest):
 #                      paper-literal  calibrated-v1  calibrated  resampled  raced  raced-dup  resampled-raced
-TABLE: tuple[Parameter, ...] = (
+_WRITTEN: tuple[Parameter, ...] = (
     Parameter("population", (800, 800, 800, 800, 800, 800, 800), "individuals in each generation", at_least(2, MAX_POPULATION),
               stored=800),
     Parameter("genome_length", (30, 30, 30, 30, 30, 30, 30), "commands in a genome", at_least(1, MAX_GENOME_LENGTH), stored=30),
@@ -210,6 +219,11 @@ TABLE: tuple[Parameter, ...] = (
                  "loop, written out as its k copies (room from NOPs elsewhere), or such copies rolled back into a "
                  "loop; the same moves, turns and readings, so a shape that fills the genome can change form in "
                  "one step", at_least(0), neutral=0.0),
+    _added_later("block_duplicate_weight", (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                 "weight of block duplication: the command and up to three after it, within its segment, copied "
+                 "and entering before them (shifting as an insertion does), so that a step of several commands "
+                 "— three more blind MOVEs before a reduction of gain 3 — is one mutation", at_least(0),
+                 neutral=0.0),
     _added_later("insertion_room", ("last", "last", "last", "last", "last", "last", "nop"),
                  "how an insertion or a duplication makes room: the genome's last command falls off ('last'), or "
                  "the first NOP at or after it is overwritten and the code after that NOP is kept ('nop'; the last "
@@ -281,7 +295,23 @@ TABLE: tuple[Parameter, ...] = (
                  "that a member a lucky draw (or a short race) flattered stops holding its cell against newcomers "
                  "scored on other noise (false: a member keeps the score it entered with)", boolean, neutral=False),
 )
+
+
+def _derived(p: Parameter) -> Parameter:
+    """``p`` with the values of the derived settings appended, in the order of SETTING_NAMES."""
+    values = p.values
+    for name in SETTING_NAMES[len(values):]:
+        base, changes = DERIVED_SETTINGS[name]
+        values = (*values, changes.get(p.name, values[SETTING_NAMES.index(base)]))
+    return replace(p, values=values)
+
+
+TABLE: tuple[Parameter, ...] = tuple(_derived(p) for p in _WRITTEN)
 PARAMETERS = {p.name: p for p in TABLE}
+for _name, (_base, _changes) in DERIVED_SETTINGS.items():
+    # A misspelt change would otherwise leave the derived setting its base's copy, silently.
+    if not set(_changes) <= set(PARAMETERS):
+        raise RuntimeError(f"derived setting {_name!r} changes unknown fields {sorted(set(_changes) - set(PARAMETERS))}")
 
 #: Levers that did not earn their place (docs/calibration.md has their measurements): removed,
 #: with the value at which they changed nothing. A stored definition holding that value opens; one
@@ -334,6 +364,7 @@ class GAParams:
     duplicate_weight: float = _field("duplicate_weight")
     transpose_weight: float = _field("transpose_weight")
     unroll_weight: float = _field("unroll_weight")
+    block_duplicate_weight: float = _field("block_duplicate_weight")
     insertion_room: Literal["last", "nop"] = _field("insertion_room")
     pointer_ends: Literal["wrap", "reflect"] = _field("pointer_ends")
     initial_nop_share: float = _field("initial_nop_share")
@@ -396,7 +427,7 @@ class GAParams:
         """Weights of the mutation kinds, in the order of evolve.operators.MUTATION_KINDS."""
         return (self.replace_weight, self.operand_weight, self.pointer_weight, self.opcode_weight,
                 self.insert_weight, self.delete_weight, self.duplicate_weight, self.transpose_weight,
-                self.unroll_weight)
+                self.unroll_weight, self.block_duplicate_weight)
 
     @property
     def selection_span(self) -> int:
@@ -456,6 +487,7 @@ RESAMPLED = GA_SETTINGS["resampled"]
 RACED = GA_SETTINGS["raced"]
 RACED_DUP = GA_SETTINGS["raced-dup"]
 RESAMPLED_RACED = GA_SETTINGS["resampled-raced"]
+CONFIRMED = GA_SETTINGS["confirmed"]
 #: The default setting's parameters (``GAParams()`` equals it).
 DEFAULT_GA = GA_SETTINGS[DEFAULT_SETTING]
 PAPER_LITERAL = GA_SETTINGS["paper-literal"]
