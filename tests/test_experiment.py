@@ -86,12 +86,12 @@ def test_paper_literal_preset_is_the_specified_study():
 
 
 def test_paper_preset_is_the_paper_grid_with_the_default_ga():
-    from monitorgp.evolve import CALIBRATED, DEFAULT_GA, RACED_DUP
+    from monitorgp.evolve import CALIBRATED, CONFIRMED, DEFAULT_GA
 
     paper, literal = load_preset("paper"), load_preset("paper-literal")
     assert (paper.noise_levels, paper.distance_ranges, paper.seeds_per_cell, paper.ga.test_pairs) == (
         literal.noise_levels, literal.distance_ranges, literal.seeds_per_cell, literal.ga.test_pairs)
-    assert paper.ga == DEFAULT_GA == RACED_DUP and literal.ga != DEFAULT_GA
+    assert paper.ga == DEFAULT_GA == CONFIRMED and literal.ga != DEFAULT_GA
     assert load_preset("calibration").ga == CALIBRATED
 
 

@@ -13,6 +13,7 @@ import pytest
 from monitorgp.config import ConfigError, to_dict
 from monitorgp.evolve import (
     CALIBRATED,
+    CONFIRMED,
     DEFAULT_GA,
     GA_SETTINGS,
     RACED,
@@ -42,7 +43,8 @@ def test_the_table_has_a_row_for_every_field_and_every_setting_is_its_column():
         assert len(parameter.values) == len(SETTING_NAMES), parameter.name
         for name in SETTING_NAMES:
             assert getattr(GA_SETTINGS[name], parameter.name) == parameter.value(name), (name, parameter.name)
-    assert GAParams() == DEFAULT_GA == RACED_DUP == GA_SETTINGS["raced-dup"] != GA_SETTINGS["raced"] == RACED
+    assert GAParams() == DEFAULT_GA == CONFIRMED == GA_SETTINGS["confirmed"] != GA_SETTINGS["raced-dup"] == RACED_DUP
+    assert RACED_DUP != GA_SETTINGS["raced"] == RACED
     assert RACED != GA_SETTINGS["calibrated"] == CALIBRATED
 
 

@@ -3,14 +3,19 @@
 :data:`TABLE` has one row per parameter: what it means, what values it may take, its value in
 each named setting (``--ga-settings``, ``ga_settings`` in experiment files), and the value that a
 stored definition lacking it means. Everything else is read off the table: the fields' defaults
-(the *raced-dup* column, :data:`DEFAULT_SETTING`), the named settings (:data:`GA_SETTINGS`),
+(the *confirmed* column, :data:`DEFAULT_SETTING`), the named settings (:data:`GA_SETTINGS`),
 validation, the CLI's help and the table of docs/evolution.md (:func:`settings_markdown`, checked
 by a test).
 
-The default is *raced-dup*: *calibrated* (chosen by experiment, docs/calibration.md, because with
-the paper's settings evolution does not find proportional reduction) with racing over the training
-pairs (a third of the trials), a fitness reported on pairs the search never saw, and a
-mutation that duplicates a command (a blind approach grows a step at a time).
+The default is *confirmed*. Its ancestry, each step measured (docs/calibration.md): *calibrated*
+(chosen by experiment, because with the paper's settings evolution does not find proportional
+reduction); *raced-dup*, with racing over the training pairs (a third of the trials), a fitness
+reported on pairs the search never saw and a mutation that duplicates a command (a blind approach
+grows a step at a time); *resampled-raced*, with the training noise drawn afresh and raced on each
+draw, variation that keeps the code, training starts in strata and the final choice over an
+archive (a typical run nearer the cell's best); and *confirmed*, in which a new best counts only
+if 1000 pairs of its own confirm it and a block of commands can be duplicated (the same typical
+run at raced-dup's wall time).
 """
 
 from __future__ import annotations
@@ -42,13 +47,13 @@ SETTING_MEANINGS = {
                  "made on unseen pairs",
     "raced": "calibrated with racing over the training pairs (about a third of its trials) and a fitness "
              "reported on unseen pairs, by which a cell picks its run",
-    "raced-dup": "the default: raced with a mutation that duplicates a command, so that a blind run of MOVEs "
+    "raced-dup": "raced with a mutation that duplicates a command, so that a blind run of MOVEs "
                  "grows a step at a time",
     "resampled-raced": "raced-dup with training noise drawn afresh every 20 generations and raced on each draw, "
                        "variation that keeps the code, starts in strata, a straight tail of the reward, a larger "
                        "archive rescored on every draw and the final choice over it: a typical run nearer the "
                        "cell's best, at more wall time (docs/calibration.md)",
-    "confirmed": "resampled-raced in which a new best counts only if 1000 pairs of its own confirm it, and a "
+    "confirmed": "the default: resampled-raced in which a new best counts only if 1000 pairs of its own confirm it, and a "
                  "block of commands can be duplicated: its median run as near the cell's best as resampled-raced's, "
                  "at raced-dup's wall time and fewer trials (docs/calibration.md)",
 }
@@ -56,7 +61,7 @@ SETTING_MEANINGS = {
 DERIVED_SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "confirmed": ("resampled-raced", {"confirmation_pairs": 1000, "block_duplicate_weight": 1.0}),
 }
-DEFAULT_SETTING = "raced-dup"
+DEFAULT_SETTING = "confirmed"
 
 # ----------------------------------------------------------------------------- what a value may be
 
