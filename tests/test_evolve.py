@@ -22,6 +22,7 @@ from monitorgp.evolve import (
 )
 from monitorgp.evolve.loop import breed, generation_rng
 from monitorgp.evolve.operators import (
+    MUTATION_KINDS,
     CommandDistribution,
     crossover,
     initial_population,
@@ -305,11 +306,19 @@ def test_noise_resampled_every_few_generations_keeps_the_cache_between_draws():
         replace(params, resample_interval=0)
 
 
+#: GAParams' mutation weights, in the order of MUTATION_KINDS.
+MUTATION_WEIGHT_FIELDS = ("replace_weight", "operand_weight", "pointer_weight", "opcode_weight", "insert_weight",
+                          "delete_weight", "duplicate_weight", "transpose_weight", "unroll_weight",
+                          "block_duplicate_weight")
+
+
 def test_invalid_parameters_are_refused():
+    # every kind's weight is named here: a kind added without it fails
+    assert len(MUTATION_WEIGHT_FIELDS) == len(MUTATION_KINDS)
+    assert GAParams(**dict(zip(MUTATION_WEIGHT_FIELDS, range(1, 11), strict=True))).mutation_weights == tuple(range(1, 11))
     for bad in (dict(population=1), dict(mutation_rate=-0.1), dict(crossover_rate=1.5),
                 dict(elite_fraction=1.0), dict(training_noise="sometimes"), dict(stagnation_limit=0),
-                dict(replace_weight=0, operand_weight=0, pointer_weight=0, opcode_weight=0, insert_weight=0,
-                     delete_weight=0, duplicate_weight=0), dict(eva3_share=0.1), dict(training_closeness_scale=0.0),
+                dict.fromkeys(MUTATION_WEIGHT_FIELDS, 0), dict(eva3_share=0.1), dict(training_closeness_scale=0.0),
                 dict(reading_niche_fraction=0.9), dict(reading_niche_fraction=-0.1)):
         with pytest.raises(ValueError):
             GAParams(**bad)
