@@ -341,13 +341,24 @@ def test_experiment_status_and_export(tmp_path):
         assert all(c > 0 for c in commands)
         last_column = [line.split()[-1] for line in status.stdout.splitlines() if line.strip()]
         assert command_count(sum(commands) / len(commands)) in last_column, status.stdout
+    # A second experiment registered and not started: its runs have no counts yet.
+    waiting = tiny(TINY.replace('name = "tiny"', 'name = "waiting"').replace("seed = 5", "seed = 6"))
+    with Store.open(db) as store:
+        store.register_experiment(waiting.definition(), waiting.description,
+                                  [(cell.index, replicate, spec.definition()) for cell, replicate, spec in waiting.runs()])
     for fmt in ("csv", "parquet"):
         out = tmp_path / fmt
         done = subprocess.run(command("export", "--db", str(db), "--format", fmt, "--out", str(out)),
                               capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr
         read = pd.read_csv if fmt == "csv" else pd.read_parquet
-        runs = read(out / f"runs.{fmt}")
+        every = read(out / f"runs.{fmt}")
+        assert len(every) == 16 and every.loc[every["experiment"] == "waiting", "generations"].isna().all()
+        if fmt == "csv":  # the counts are written as integers, not as 480.0
+            header, *lines = (out / "runs.csv").read_text().splitlines()
+            first = dict(zip(header.split(","), lines[0].split(","), strict=False))
+            assert first["experiment"] == "tiny" and first["generations"].isdigit() and first["trials"].isdigit()
+        runs = every[every["experiment"] == "tiny"]
         assert len(runs) == 8 and set(runs["cell"]) == {0, 1, 2, 3}
         assert (runs["commands"] > runs["trials"]).all()
         assert (runs["status"] == "finished").all()
@@ -356,6 +367,8 @@ def test_experiment_status_and_export(tmp_path):
         retests = read(out / f"retests.{fmt}")
         assert len(retests) == 8 * 12
         cells = read(out / f"cells.{fmt}")
+        assert len(cells) == 8 and (cells["experiment"] == "waiting").sum() == 4
+        cells = cells[cells["experiment"] == "tiny"]
         assert len(cells) == 4 and {"test_fitness", "monitor_cost", "pr_share", "pr_constant"} <= set(cells.columns)
         best = runs.loc[runs.groupby("cell")["train_fitness"].idxmax()]
         assert list(cells.sort_values("cell")["test_fitness"]) == pytest.approx(list(best.sort_values("cell")["test_fitness"]))

@@ -37,13 +37,17 @@ def tables(store: Store) -> dict[str, pd.DataFrame]:
         }
         for place in membership.get(record.id, [{"experiment": None, "cell": None, "replicate": None}]):
             runs.append({**place, **base})
+    runs_frame = pd.DataFrame(runs, columns=["experiment", "cell", "replicate", "run_id", "noise", "distance_lo",
+                                             "distance_hi", "seed", "test_seed", "status", "generations",
+                                             "stop_reason", "evaluations", "trials", "commands", "train_fitness",
+                                             "reported_fitness", "test_fitness", "best_program"])
+    # Counts stay integers where a run not yet started has none (pandas would make the column float).
+    counts = ["cell", "replicate", "generations", "evaluations", "trials", "commands"]
+    runs_frame[counts] = runs_frame[counts].astype("Int64")
     logbook = store.conn.execute(f"SELECT run_id, {', '.join(LOG_FIELDS)} FROM logbook ORDER BY run_id, generation")
     retests = store.conn.execute(f"SELECT run_id, trial, {', '.join(RETEST_FIELDS)} FROM retests ORDER BY run_id, trial")
     return {
-        "runs": pd.DataFrame(runs, columns=["experiment", "cell", "replicate", "run_id", "noise", "distance_lo",
-                                            "distance_hi", "seed", "test_seed", "status", "generations",
-                                            "stop_reason", "evaluations", "trials", "commands", "train_fitness",
-                                            "reported_fitness", "test_fitness", "best_program"]),
+        "runs": runs_frame,
         "logbooks": pd.DataFrame(logbook.fetchall(), columns=["run_id", *LOG_FIELDS]),
         "retests": pd.DataFrame(retests.fetchall(), columns=["run_id", "trial", *RETEST_FIELDS]),
         "cells": pd.DataFrame(cells),
