@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import signal
 import sqlite3
@@ -239,6 +240,17 @@ def test_a_changed_experiment_is_refused_and_nothing_is_written(tmp_path):
     with Store.open(db) as store, pytest.raises(StoreError, match=r"different definition \(seeds: stored 2, now 3\)"):
         run_experiment(store, changed, SerialExecutor())
     assert snapshot(db) == before
+    # Several changes: the first, and how many more.
+    changed = tiny(TINY.replace("seeds = 2", "seeds = 3").replace("seed = 5", "seed = 6"))
+    with Store.open(db) as store, pytest.raises(StoreError, match=r"\(seed: stored 5, now 6; and 1 more field\)"):
+        run_experiment(store, changed, SerialExecutor())
+    # A field the stored definition lacks (one stored by a version before the field) is named so.
+    with sqlite3.connect(db) as conn:
+        stored = json.loads(conn.execute("SELECT definition FROM experiments WHERE name = 'tiny'").fetchone()[0])
+        del stored["ga"]["test_pairs"]
+        conn.execute("UPDATE experiments SET definition = ? WHERE name = 'tiny'", (json.dumps(stored),))
+    with Store.open(db) as store, pytest.raises(StoreError, match=r"\(ga.test_pairs: not stored, now 12\)"):
+        run_experiment(store, tiny(), SerialExecutor())
     other = tiny(TINY.replace('name = "tiny"', 'name = "other"'))
     with Store.open(db) as store:
         run_experiment(store, other, SerialExecutor())  # another name: its own experiment, runs shared

@@ -222,14 +222,14 @@ class Store:
         with self.transaction() as conn:
             row = conn.execute("SELECT id, definition FROM experiments WHERE name = ?", (name,)).fetchone()
             if row is not None:
-                stored = json.loads(row[1])
-                if stored != json.loads(json.dumps(definition)):
+                stored, asked = json.loads(row[1]), json.loads(json.dumps(definition))
+                if stored != asked:
                     # A study stored under another model resumes when asked for that model by name.
                     hint = (" (to resume it, ask for the model it was run with, e.g. --model small-obstacle)"
-                            if stored.get("sim") != json.loads(json.dumps(definition.get("sim"))) else "")
+                            if stored.get("sim") != asked.get("sim") else "")
                     raise StoreError(
                         f"{self.path}: experiment {name!r} is stored with a different definition "
-                        f"({_first_difference(stored, definition)}){hint}; use another --db or rename the experiment"
+                        f"({_first_difference(stored, asked)}){hint}; use another --db or rename the experiment"
                     )
                 experiment_id = row[0]
             else:
@@ -395,10 +395,28 @@ class Store:
         return [dict(zip(RETEST_FIELDS, row, strict=True)) for row in cursor]
 
 
-def _first_difference(old: Any, new: Any, path: str = "") -> str:
-    """A short description of the first place where two JSON values differ."""
+_ABSENT = object()
+
+
+def _differences(old: Any, new: Any, path: str = "") -> list[tuple[str, Any, Any]]:
+    """Every (path, stored, now) where two JSON values differ, keys in sorted order; a key one
+    side lacks is _ABSENT there."""
     if isinstance(old, dict) and isinstance(new, dict):
+        found = []
         for key in sorted(set(old) | set(new)):
-            if old.get(key) != new.get(key):
-                return _first_difference(old.get(key), new.get(key), f"{path}.{key}" if path else key)
-    return f"{path or 'definition'}: stored {json.dumps(old)}, now {json.dumps(new)}"
+            here, there = old.get(key, _ABSENT), new.get(key, _ABSENT)
+            if here != there:
+                found += _differences(here, there, f"{path}.{key}" if path else key)
+        return found
+    return [(path or "definition", old, new)]
+
+
+def _first_difference(old: Any, new: Any) -> str:
+    """A short description of the first place where two JSON values differ, and how many more
+    there are (a changed default GA changes many fields at once)."""
+    differences = _differences(old, new)
+    path, stored, now = differences[0]
+    before = "not stored" if stored is _ABSENT else f"stored {json.dumps(stored)}"
+    after = "now not set" if now is _ABSENT else f"now {json.dumps(now)}"
+    more = len(differences) - 1
+    return f"{path}: {before}, {after}" + (f"; and {more} more field{'s' * (more > 1)}" if more else "")
