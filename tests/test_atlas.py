@@ -30,7 +30,7 @@ from monitorgp.studies.atlas import (
 )
 from monitorgp.studies.margin import share_of_margin
 from monitorgp.studies.summary import select_experiment
-from monitorgp.yardsticks import CellYardsticks, cell_yardsticks
+from monitorgp.yardsticks import CHOICE_STREAM, CellYardsticks, cell_yardsticks
 from monitorgp.yardsticks import study as yardstick_study
 from tiny_atlas import SOURCE, source_experiment
 
@@ -87,13 +87,15 @@ def test_the_family_map_against_hand_checked_points(atlas_store):
                              condition.trials(definition["test_seed"], design.ga.test_pairs, sim, stream=TEST_STREAM),
                              sim, condition.trials(definition["test_seed"], design.simulated_pairs, sim,
                                                    stream=yardstick_study.SIMULATION_STREAM),
-                             threads=1, max_commands=design.ga.genome_length)
+                             threads=1, max_commands=design.ga.genome_length,
+                             choosing=condition.trials(definition["train_seed"], design.train_pairs, sim,
+                                                       stream=CHOICE_STREAM))
     point = by_key[(20.0, condition.noise, condition.distance)]
     assert point.family == direct.best_baseline.family
     assert point.bayes == pytest.approx(direct.bayes)
-    ranked = sorted(direct.baselines, key=lambda b: -b.train_fitness)
+    ranked = sorted(direct.baselines, key=lambda b: -b.choice_fitness)
     runner_up = next(b for b in ranked if b.family != ranked[0].family)
-    assert point.lead == pytest.approx(ranked[0].train_fitness - runner_up.train_fitness)
+    assert point.lead == pytest.approx(ranked[0].choice_fitness - runner_up.choice_fitness)
 
 
 def test_transfer_matrix_diagonals(atlas_store):

@@ -396,15 +396,16 @@ def test_selection_tunes_each_cell_once_and_resumes_from_the_store(tmp_path):
         assert {c for c, runs in race.replicates.items() if len(runs) == 3} == {
             r.candidate for r in race.results if r.agreement == best}
     cell = first.results[0].cells[0]
-    # The winner is the best family on the training pairs, and its test figure is its mean on the test pairs.
+    # The winner is the best family on the choosing pairs (each family tuned on the training
+    # pairs), and its test figure is its mean on the test pairs.
     condition = Condition(3.0, (1.0, 4.0))
     train_seed, test_seed = ms.cell_seeds(4, condition)
-    from monitorgp.yardsticks.baselines import tune_all
+    from monitorgp.yardsticks.baselines import CHOICE_STREAM, tune_all
 
     tuned = tune_all(condition.trials(train_seed, 12, SMALL_OBSTACLE),
                      condition.trials(test_seed, 20, SMALL_OBSTACLE, stream=TEST_STREAM), SMALL_OBSTACLE,
-                     condition.distance)
-    best = max(tuned, key=lambda b: b.train_fitness)
+                     condition.distance, choosing=condition.trials(train_seed, 12, SMALL_OBSTACLE, stream=CHOICE_STREAM))
+    best = max(tuned, key=lambda b: b.choice_fitness)
     assert cell.family == best.family and cell.test_fitness == pytest.approx(best.test_fitness)
 
 

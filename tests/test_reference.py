@@ -71,7 +71,11 @@ def test_stored_measures_are_reproduced_exactly(case):
     distance = tuple(case["distance"])
     trials = make_trials(case["trials_seed"], case["trials"], distance, case["noise"], sim)
     if "family" in case:
-        batch = GenomeBatch.from_genomes([parse_program(c.text) for c in family_grid(case["family"], distance, sim)])
+        # A family's grid lists the programs of the reference's version first, in order, and the
+        # programs added since after them (yardsticks.baselines): the reference's are its prefix.
+        grid = family_grid(case["family"], distance, sim)
+        assert len(grid) >= case["programs"]
+        batch = GenomeBatch.from_genomes([parse_program(c.text) for c in grid[:case["programs"]]])
     else:
         batch = random_batch(np.random.default_rng(case["genomes_seed"]), case["genomes"], case["length"])
     measures = evaluate(batch, trials, sim, threads=1).measures

@@ -13,7 +13,7 @@ import pytest
 
 from monitorgp import strategies
 from monitorgp.evolve import CALIBRATED
-from monitorgp.language import parse_program, random_batch
+from monitorgp.language import GenomeBatch, parse_program, random_batch
 from monitorgp.reading.strategy import read_strategy
 from monitorgp.sim import (
     DEFAULT_PARAMS,
@@ -67,6 +67,7 @@ def test_move_blocks_make_exactly_n_moves(n):
         (proportional(3, 10, 10, fixed=2), "DPR", {"c": 0.3, "b": 0.2}),
         (periodic(5, 10, 25), "periodic", {"distance": 0.5}),
         (proportional(5, 4, 10, blind=15), "PR", {"c": 0.5}),
+        (proportional(3, None, 6, blind=24), "PR", {"c": 0.3}),
         (blind(18), "no monitoring", {}),
         (check(5, 20, 10), "check", {}),
     ],
@@ -126,6 +127,32 @@ def test_every_family_has_a_grid_and_tuning_takes_the_best_on_training():
         scores = [evaluate(parse_program(c.text), train).fitness[0] for c in grid[:: max(1, len(grid) // 60)]]
         assert tuned.train_fitness >= max(scores) - 1e-9
         assert tuned.test_fitness == pytest.approx(evaluate(parse_program(tuned.program), test).fitness[0])
+
+
+def test_a_reduction_without_a_threshold_has_no_stop_and_no_t():
+    candidate = proportional(3, None, 6, blind=24)
+    assert "IF" not in candidate.text and "t" not in candidate.parameters
+    assert len(parse_program(candidate.text).commands) == 30  # the IF's place holds a 24th blind MOVE
+    assert "IF EVA 3 <= 0.4 THEN STOP" in proportional(3, 4, 6, blind=20).text
+
+
+def test_where_a_long_blind_approach_pays_the_tuned_blind_then_pr_fits_it_without_a_threshold():
+    """At moderate noise and short range the best 30-command blind-then-PR walks almost to the
+    nearest start and never stops on a reading: one with a threshold has to walk three or four
+    steps less, and its early stops cost more than they save."""
+    condition = Condition(1.3, (3, 8))
+    train, test = condition.trials(5, 300), condition.trials(6, 2000, stream=TEST_STREAM)
+    tuned = tune("blind-then-PR", train, test, distance=condition.distance, max_commands=30)
+    assert "t" not in tuned.parameters and "IF" not in tuned.program and tuned.parameters["m"] >= 2.2
+    thresholded = [c for c in family_grid("blind-then-PR", condition.distance) if "t" in c.parameters
+                   and len(parse_program(c.text).commands) <= 30]
+    fitness = evaluate(GenomeBatch.from_genomes([parse_program(c.text) for c in thresholded]), train).fitness
+    rival = thresholded[int(np.argmax(fitness))]
+    per_trial = evaluate(GenomeBatch.from_genomes([parse_program(tuned.program), parse_program(rival.text)]),
+                         test).measure("fitness")
+    difference = per_trial[0] - per_trial[1]
+    assert difference.mean() > 2 * difference.std(ddof=1) / math.sqrt(len(difference)), (rival.parameters,
+                                                                                         difference.mean())
 
 
 # ----------------------------------------------------------------------------- the clairvoyant bound
@@ -284,7 +311,7 @@ def test_yardsticks_command_stores_and_the_report_shows_them(tmp_path):
 def test_yardsticks_are_computed_once_per_condition_and_model_and_shared(tmp_path):
     from monitorgp.experiment import SerialExecutor, Store, parse_experiment
     from monitorgp.experiment.design import Cell
-    from monitorgp.yardsticks import study
+    from monitorgp.yardsticks import CellYardsticks, study
 
     class Counting(SerialExecutor):
         submitted = 0
@@ -310,6 +337,20 @@ def test_yardsticks_are_computed_once_per_condition_and_model_and_shared(tmp_pat
         assert Counting.submitted == 1  # taken from the cache
         assert again[0].as_dict() == done[0].as_dict()
         assert store.yardsticks(ids[1])[0] == done[0].as_dict()
+        # Yardsticks tuned on an earlier version of the grids are read as they are until a new
+        # computation replaces them.
+        older = {**done[0].as_dict(), "nothing": -1.0}
+        older.pop("baselines_version")
+        with store.transaction() as conn:
+            conn.execute("DELETE FROM optima")
+        store.save_yardsticks(ids[1], 0, older)
+        assert CellYardsticks.from_dict(store.yardsticks(ids[1])[0]).baselines_version is None
+        assert study.pending(store, ids[1], second) is True
+        assert store.yardsticks(ids[1])[0]["nothing"] == -1.0  # kept until replaced
+        renewed = study.compute(store, ids[1], second, Counting())
+        assert Counting.submitted == 2 and renewed[0].baselines_version == done[0].baselines_version
+        timeless = lambda data: {k: v for k, v in data.items() if k != "seconds"}  # noqa: E731
+        assert timeless(store.yardsticks(ids[1])[0]) == timeless(done[0].as_dict())
 
 
 def test_yardsticks_beside_the_runs_change_no_run_and_equal_those_computed_after(tmp_path):

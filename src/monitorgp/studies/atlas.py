@@ -5,8 +5,9 @@ to read their strategy on their cell's test pairs (as the study report does). Th
 tables and section of the report page are drawn by ``monitorgp.report.atlas``.
 
 * **The optimum** of a point is its best tuned baseline family, chosen (as the yardsticks choose
-  it, docs/yardsticks.md) by fitness on the point's training pairs; its *lead* is how far that
-  family's training fitness is above the runner-up family's. Beside it: the Bayes policy's value.
+  it, docs/yardsticks.md) by fitness on the point's choosing pairs (each family tuned on its
+  training pairs); its *lead* is how far that family's fitness there is above the runner-up
+  family's. Beside it: the Bayes policy's value.
 * **Evolution** on the subgrid: the class of the strategy the cell's best run shows (the paper's
   classes: proportional, check, no monitoring, periodic) against the optimum's class, and the
   share of the margin (best tuned baseline − doing nothing) the best and the median run reach.
@@ -43,7 +44,7 @@ class PhasePoint:
     distance: tuple[float, float]
     family: str
     runner_up: str
-    lead: float  # training fitness of the best family − the runner-up's
+    lead: float  # fitness of the best family − the runner-up's, on the choosing pairs
     best_test: float
     nothing: float
     bayes: float
@@ -132,15 +133,15 @@ class AtlasReading:
 # ----------------------------------------------------------------------------- reading
 
 def _phase_point(cost: float, y: CellYardsticks) -> PhasePoint:
-    # The best tuned program of each family, by training fitness (several per family can be stored).
+    # The best tuned program of each family, on the choosing pairs (several per family can be stored).
     best: dict[str, Any] = {}
     for b in y.baselines:
-        if b.family not in best or b.train_fitness > best[b.family].train_fitness:
+        if b.family not in best or b.selection_fitness > best[b.family].selection_fitness:
             best[b.family] = b
-    ranked = sorted(best.values(), key=lambda b: -b.train_fitness)
+    ranked = sorted(best.values(), key=lambda b: -b.selection_fitness)
     runner_up = ranked[1] if len(ranked) > 1 else ranked[0]
     return PhasePoint(cost, y.noise, tuple(y.distance), ranked[0].family, runner_up.family,
-                      ranked[0].train_fitness - runner_up.train_fitness, ranked[0].test_fitness, y.nothing, y.bayes)
+                      ranked[0].selection_fitness - runner_up.selection_fitness, ranked[0].test_fitness, y.nothing, y.bayes)
 
 
 def read_atlas(store: Store, design: AtlasDesign) -> AtlasReading:

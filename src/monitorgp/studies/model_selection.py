@@ -124,7 +124,7 @@ class CellWinner:
     nothing: float
     runner_up: str | None  # the best family (by training fitness) of another class
     lead: float | None  # winner − runner-up, test fitness
-    train_lead: float | None  # winner − runner-up, training fitness (the margin of the choice)
+    train_lead: float | None  # winner − runner-up on the pairs the choice was made on (the margin of the choice)
     lead_standard_error: float | None  # of the paired per-trial difference
     agrees: bool | None  # None: not a cell of Table 1
     monitors_once: bool
@@ -145,9 +145,16 @@ class CellWinner:
         }
 
 
+def _selection_fitness(family: dict[str, Any]) -> float:
+    """What the families are compared by: fitness on the choosing pairs (optima stored before
+    they were drawn: on the training pairs)."""
+    choice = family.get("choice_fitness")
+    return family["train_fitness"] if choice is None else choice
+
+
 def judge_cell(condition: Condition, data: dict[str, Any]) -> CellWinner:
     """The winner of one cell's tuned families and how it compares with Table 1."""
-    families = sorted(data["families"], key=lambda f: -f["train_fitness"])
+    families = sorted(data["families"], key=lambda f: -_selection_fitness(f))
     winner = families[0]
     winner_class = paper.baseline_class(winner["family"])
     rivals = [f for f in families if paper.baseline_class(f["family"]) != winner_class]
@@ -166,7 +173,7 @@ def judge_cell(condition: Condition, data: dict[str, Any]) -> CellWinner:
         condition=condition, family=winner["family"], strategy_class=winner_class,
         test_fitness=winner["test_fitness"], nothing=data["nothing"],
         runner_up=None if runner_up is None else runner_up["family"], lead=lead,
-        train_lead=None if runner_up is None else winner["train_fitness"] - runner_up["train_fitness"],
+        train_lead=None if runner_up is None else _selection_fitness(winner) - _selection_fitness(runner_up),
         lead_standard_error=se,
         agrees=paper.agrees(winner_class, condition.noise, condition.distance),
         monitors_once=once, passes_beside=beside,

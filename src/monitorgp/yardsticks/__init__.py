@@ -21,6 +21,7 @@ import numpy as np
 from ..sim import DEFAULT_PARAMS, Condition, Pairs, SimParams, Trials
 from .baselines import (
     BESIDE_FAMILIES,
+    CHOICE_STREAM,
     FAMILIES,
     ONE_DIMENSIONAL_FAMILIES,
     TunedBaseline,
@@ -30,7 +31,13 @@ from .baselines import (
 from .bayes import BayesPolicy, Bounds, bounds, run_bayes
 from .clairvoyant import clairvoyant_bound, trial_bounds
 from .judging import Scores, nothing_fitness, score, share
-from .optimum import bayes_definition, bayes_task, optimum_definition, optimum_task
+from .optimum import (
+    BASELINES_VERSION,
+    bayes_definition,
+    bayes_task,
+    optimum_definition,
+    optimum_task,
+)
 
 #: Stream of the simulated trials on which the Bayes policy's expected value is estimated.
 SIMULATION_STREAM = 2
@@ -52,11 +59,14 @@ class CellYardsticks:
     extra: dict[str, Any] = field(default_factory=dict)
     # Baselines limited to programs a genome of this many commands can express (None: any length).
     max_commands: int | None = None
+    # The grids' version (optimum.BASELINES_VERSION) they were tuned on; None: stored before it was kept.
+    baselines_version: int | None = None
 
     @property
     def best_baseline(self) -> TunedBaseline:
-        """The family chosen by training fitness (as evolved programs are), scored on test."""
-        return max(self.baselines, key=lambda b: b.train_fitness)
+        """The family chosen on the choosing pairs (on training fitness where none were used),
+        scored on test."""
+        return max(self.baselines, key=lambda b: b.selection_fitness)
 
     def share(self, evolved: float) -> float | None:
         """The evolved program's share of the achievable improvement (Bayes − nothing)."""
@@ -94,12 +104,15 @@ def cell_yardsticks(
     simulated: Trials | None = None,
     threads: int | None = None,
     max_commands: int | None = None,
+    choosing: Trials | None = None,
 ) -> CellYardsticks:
     """Every yardstick of one condition; ``simulated`` trials estimate the Bayes policy's value;
-    with ``max_commands`` the baselines are only programs that fit in a genome that long."""
+    with ``max_commands`` the baselines are only programs that fit in a genome that long; the best
+    family is chosen on ``choosing`` (the yardsticks of a cell draw as many as ``train`` from its
+    seed's CHOICE_STREAM; None: by training fitness)."""
     started = time.perf_counter()
     nothing = nothing_fitness(test, params, threads)
-    baselines = tune_all(train, test, params, condition.distance, threads, max_commands)
+    baselines = tune_all(train, test, params, condition.distance, threads, max_commands, choosing)
     policy = BayesPolicy(condition.noise, condition.distance, params)
     bayes = run_bayes(test, condition.distance, params, policy)
     if simulated is None:
@@ -109,11 +122,11 @@ def cell_yardsticks(
         noise=condition.noise, distance=condition.distance, nothing=nothing, baselines=baselines,
         bayes=bayes.test_fitness, bayes_readings=bayes.readings, bounds=bound,
         clairvoyant=float(trial_bounds(test, params).mean()), train_pairs=len(train), test_pairs=len(test),
-        seconds=time.perf_counter() - started, max_commands=max_commands,
+        seconds=time.perf_counter() - started, max_commands=max_commands, baselines_version=BASELINES_VERSION,
     )
 
 
-__all__ = ["BESIDE_FAMILIES", "FAMILIES", "ONE_DIMENSIONAL_FAMILIES", "SIMULATION_STREAM", "BayesPolicy", "Bounds",
+__all__ = ["BESIDE_FAMILIES", "CHOICE_STREAM", "FAMILIES", "ONE_DIMENSIONAL_FAMILIES", "SIMULATION_STREAM", "BayesPolicy", "Bounds",
            "CellYardsticks", "Scores", "TunedBaseline", "bayes_definition", "bayes_task", "cell_yardsticks", "clairvoyant_bound",
            "concat", "judging", "nothing_fitness", "optimum_definition", "optimum_task", "run_bayes", "score", "share",
            "study", "trial_bounds", "tune", "tune_all"]

@@ -27,7 +27,21 @@ grid order) and the winner is scored on the test pairs.
   ahead, and since each reading changes EVA 3 the handler runs again after it returns, until the
   reading is ≤ t. Sight ends the approach; the reading then sets the last moves.
 
-Distances are in MOVEs of one step (0.1 by default); thresholds t ∈ {0, 0.1, …}.
+Distances are in MOVEs of one step (0.1 by default); thresholds t ∈ {0, 0.1, …}. The reductions
+(PR, DPR, PR², blind-then-PR) also come without a threshold (no ``t`` among their parameters):
+they never stop on a reading, and a reading at or below zero moves nothing, so the R readings end
+them. That saves the IF's command — at moderate noise and short range a blind approach then fits
+three or four MOVEs further — and spares the early stop a reading below t makes when the noise is
+large beside it. The blind-then-PR family's blind approach comes in single steps (in 1/30 of the
+shortest start at longer range), since the best approach there stops just short of the nearest
+start and each step is worth a few points.
+
+A family's winner is its best program on the training pairs; which family is best is then
+decided on other pairs (``choosing``), where a grid's size buys it no luck: the best of ten
+thousand programs on 150 pairs is flattered more than the best of a hundred.
+
+Each grid lists its programs of an earlier version first, in their order, and the programs added
+since after them: ties still go to the earlier program, and the earlier grid is a prefix of today's.
 """
 
 from __future__ import annotations
@@ -43,6 +57,8 @@ from ..sim import DEFAULT_PARAMS, SimParams, Trials, evaluate, mean_fitness
 
 FAMILIES = ("periodic", "PR", "DPR", "PR²", "blind", "blind-then-PR", "beside-then-PR", "check-then-PR", "pass-beside",
             "check")
+#: Stream of the pairs on which the tuned families are compared (drawn from the training seed).
+CHOICE_STREAM = 5
 # Families that only read straight ahead at the goal and move on its normal: the one-dimensional
 # reduction the Bayes policy is optimal for. The others look aside (check) or step aside
 # (beside-then-PR, pass-beside), outside it, and can beat the Bayes policy (docs/yardsticks.md).
@@ -85,8 +101,13 @@ def _repeat(times: int) -> list[str]:
     return [f"LOOP {f} TIMES" for f in factors]
 
 
-def _threshold(t_steps: int) -> str:
-    return f"IF EVA 3 <= {t_steps / 10:.1f} THEN STOP"
+def _threshold(t_steps: int | None) -> list[str]:
+    """The stop on a reading at or below t (none for ``None``: the reduction never stops early)."""
+    return [] if t_steps is None else [f"IF EVA 3 <= {t_steps / 10:.1f} THEN STOP"]
+
+
+def _threshold_parameter(t_steps: int | None) -> dict[str, float]:
+    return {} if t_steps is None else {"t": t_steps / 10}
 
 
 @dataclass(frozen=True)
@@ -101,15 +122,15 @@ def _program(lines: Iterable[str]) -> str:
 
 
 def periodic(s: int, t: int, readings: int) -> Candidate:
-    text = _program(["SETCOURSEGOAL", *_repeat(readings), "MONITOR EVA 3", _threshold(t), *moves(s)])
+    text = _program(["SETCOURSEGOAL", *_repeat(readings), "MONITOR EVA 3", *_threshold(t), *moves(s)])
     return Candidate("periodic", {"s": s, "t": t / 10, "readings": readings}, text)
 
 
-def proportional(k: int, t: int, readings: int, fixed: int = 0, blind: int = 0) -> Candidate:
-    lines = ["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), "MONITOR EVA 3", _threshold(t),
+def proportional(k: int, t: int | None, readings: int, fixed: int = 0, blind: int = 0) -> Candidate:
+    lines = ["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), "MONITOR EVA 3", *_threshold(t),
              *(["MOVE"] * fixed), "LOOP EVA 3 TIMES", *([f"LOOP {k} TIMES"] if k > 1 else []), "MOVE"]
     family = "blind-then-PR" if blind else "DPR" if fixed else "PR"
-    parameters = {"c": k / 10, "t": t / 10, "readings": readings}
+    parameters = {"c": k / 10, **_threshold_parameter(t), "readings": readings}
     if fixed:
         parameters["b"] = fixed / 10
     if blind:
@@ -117,10 +138,11 @@ def proportional(k: int, t: int, readings: int, fixed: int = 0, blind: int = 0) 
     return Candidate(family, parameters, _program(lines))
 
 
-def squared(t: int, readings: int, fixed: int = 0, blind: int = 0) -> Candidate:
-    lines = ["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), "MONITOR EVA 3", _threshold(t),
+def squared(t: int | None, readings: int, fixed: int = 0, blind: int = 0) -> Candidate:
+    lines = ["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), "MONITOR EVA 3", *_threshold(t),
              *(["MOVE"] * fixed), "LOOP EVA 3 TIMES", "LOOP EVA 3 TIMES", "MOVE"]
-    return Candidate("PR²", {"t": t / 10, "readings": readings, "b": fixed / 10, "m": blind / 10}, _program(lines))
+    return Candidate("PR²", {**_threshold_parameter(t), "readings": readings, "b": fixed / 10, "m": blind / 10},
+                     _program(lines))
 
 
 def _step_left(side: int) -> list[str]:
@@ -172,7 +194,7 @@ def check_then_pr(s: int, readings: int, k: int, t: int, fixed: int = 0, blind: 
                   both_sides: bool = False) -> Candidate:
     look = _look_aside(both_sides, stop_on_sight=False, enable=True)
     text = _program(["SETCOURSEGOAL", *(["MOVE"] * blind), *_repeat(readings), *look, *moves(s)])
-    text += _handler(["SETCOURSEGOAL", "MONITOR EVA 3", _threshold(t), *(["MOVE"] * fixed), "LOOP EVA 3 TIMES",
+    text += _handler(["SETCOURSEGOAL", "MONITOR EVA 3", *_threshold(t), *(["MOVE"] * fixed), "LOOP EVA 3 TIMES",
                       *([f"LOOP {k} TIMES"] if k > 1 else []), "MOVE"])
     parameters = {"m": blind / 10, "s": s / 10, "c": k / 10, "t": t / 10, "b": fixed / 10,
                   "sides": 2 if both_sides else 1, "readings": readings}
@@ -195,13 +217,17 @@ def family_grid(family: str, distance: tuple[float, float], params: SimParams = 
         sizes = sorted(set(range(1, 31)) | set(range(35, 101, 5)))
         return [periodic(s, t, min(1000, int(np.ceil(reach / s)) + 2)) for s in sizes for t in thresholds]
     if family == "PR":
-        return [proportional(k, t, r) for k in range(1, 11) for t in range(0, 31) for r in (1, 2, 3, 4, 5, 6, 8, 10, 15, 20)]
+        counts = (1, 2, 3, 4, 5, 6, 8, 10, 15, 20)
+        return [proportional(k, t, r) for k in range(1, 11) for t in range(0, 31) for r in counts] + \
+            [proportional(k, None, r) for k in range(1, 11) for r in counts]
     if family == "DPR":
         return [proportional(k, t, r, fixed=b) for k in range(1, 11) for b in range(1, 11) for t in thresholds
-                for r in (5, 10, 20)]
+                for r in (5, 10, 20)] + \
+            [proportional(k, None, r, fixed=b) for k in range(1, 11) for b in range(1, 11) for r in (5, 10, 20)]
     if family == "PR²":
         return [squared(t, r, b, m) for t in range(0, 31, 3) for r in (1, 2, 3, 5, 10) for b in (0, 2, 5)
-                for m in approaches]
+                for m in approaches] + \
+            [squared(None, r, b, m) for r in (1, 2, 3, 5, 10) for b in (0, 2, 5) for m in approaches]
     if family == "blind":
         return [blind(m) for m in range(0, reach + 1)]
     # A sideways step of more than ``clear`` passes the obstacle wherever the goal lies on its face.
@@ -214,9 +240,14 @@ def family_grid(family: str, distance: tuple[float, float], params: SimParams = 
         lengths = range(0, reach + 2 * half + 1, max(1, reach // 60))
         return [pass_beside(side, n) for side in sorted({*range(1, clear + 8, max(1, clear // 10))}) for n in lengths]
     if family == "blind-then-PR":
-        lengths = range(5, int(np.floor(lo / step)) + 1, 5)
-        return [proportional(k, t, r, blind=m) for m in lengths for k in range(1, 11)
-                for t in range(0, 21, 2) for r in (5, 10)]
+        shortest = int(np.floor(lo / step))
+        coarse = [proportional(k, t, r, blind=m) for m in range(5, shortest + 1, 5) for k in range(1, 11)
+                  for t in range(0, 21, 2) for r in (5, 10)]
+        fine_lengths = range(1, shortest + 1, max(1, shortest // 30))
+        fine = [proportional(k, t, r, blind=m) for m in fine_lengths for k in range(1, 11)
+                for t in (None, *range(0, 21, 4)) for r in (3, 4, 5, 6, 8, 10)
+                if not (m % 5 == 0 and r in (5, 10) and t is not None)]  # those the coarse part holds
+        return coarse + fine
     if family == "check":
         lengths = range(0, int(np.floor(lo / step)) + 1, 5)
         afters = sorted({0, *range(1, clear, max(1, clear // 12))})
@@ -237,12 +268,21 @@ class TunedBaseline:
     train_fitness: float
     test_fitness: float
     candidates: int
+    # Mean fitness on pairs that did not tune it, on which the families are compared (None: tuned
+    # without them, as stored before they were used; then the training fitness decides).
+    choice_fitness: float | None = None
+
+    @property
+    def selection_fitness(self) -> float:
+        """What a family is chosen by: its fitness on the choosing pairs, else on training."""
+        return self.train_fitness if self.choice_fitness is None else self.choice_fitness
 
 
 def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_PARAMS,
          distance: tuple[float, float] | None = None, threads: int | None = None,
-         max_commands: int | None = None) -> TunedBaseline | None:
-    """The best program of ``family`` on ``train``, scored on ``test`` (None: an empty grid).
+         max_commands: int | None = None, choosing: Trials | None = None) -> TunedBaseline | None:
+    """The best program of ``family`` on ``train``, scored on ``test`` and on ``choosing`` if
+    given (None: an empty grid).
 
     With ``max_commands`` only programs of at most that many commands compete: a GA genome of
     that length can express them. (A blind approach written out as MOVEs before a reading takes
@@ -259,8 +299,9 @@ def tune(family: str, train: Trials, test: Trials, params: SimParams = DEFAULT_P
     fitness = mean_fitness(batch, train, params, threads)
     best = int(np.argmax(fitness))  # argmax: ties go to the first in grid order
     test_fitness = float(evaluate(genomes[best], test, params, threads).fitness[0])
+    choice = None if choosing is None else float(evaluate(genomes[best], choosing, params, threads).fitness[0])
     return TunedBaseline(family, grid[best].parameters, format_program(genomes[best], params.language),
-                         float(fitness[best]), test_fitness, len(grid))
+                         float(fitness[best]), test_fitness, len(grid), choice)
 
 
 @lru_cache(maxsize=256)
@@ -289,10 +330,10 @@ def _genomes(family: str, texts: tuple[str, ...], language) -> tuple[list, Genom
 
 def tune_all(train: Trials, test: Trials, params: SimParams = DEFAULT_PARAMS,
              distance: tuple[float, float] | None = None, threads: int | None = None,
-             max_commands: int | None = None) -> list[TunedBaseline]:
+             max_commands: int | None = None, choosing: Trials | None = None) -> list[TunedBaseline]:
     out = []
     for family in FAMILIES:
-        tuned = tune(family, train, test, params, distance, threads, max_commands)
+        tuned = tune(family, train, test, params, distance, threads, max_commands, choosing)
         if tuned is not None:
             out.append(tuned)
     return out

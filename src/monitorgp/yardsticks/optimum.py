@@ -18,12 +18,12 @@ import numpy as np
 from ..config import build, to_dict
 from ..language import parse_program
 from ..sim import STORED_BASE, Condition, SimParams, evaluate
-from .baselines import FAMILIES, tune
+from .baselines import CHOICE_STREAM, FAMILIES, tune
 from .bayes import BayesPolicy, run_bayes
 from .judging import score
 
 #: Bump when a family's grid or programs change: optima stored under an older version are not reused.
-BASELINES_VERSION = 2
+BASELINES_VERSION = 3
 
 
 def optimum_definition(condition: Condition, sim: SimParams, train_seed: int, train_pairs: int,
@@ -51,9 +51,10 @@ def optimum_task(definition: dict[str, Any], threads: int | None = 1) -> dict[st
     condition, sim = definition_params(definition)
     train = condition.trials(definition["train_seed"], definition["train_pairs"], sim)
     test = condition.test_trials(definition["test_seed"], definition["test_pairs"], sim)
+    choosing = condition.trials(definition["train_seed"], definition["train_pairs"], sim, stream=CHOICE_STREAM)
     families = []
     for family in FAMILIES:
-        tuned = tune(family, train, test, sim, condition.distance, threads)
+        tuned = tune(family, train, test, sim, condition.distance, threads, choosing=choosing)
         if tuned is None:
             continue
         measured = evaluate(parse_program(tuned.program, source=f"{family} baseline", language=sim.language),
@@ -64,6 +65,7 @@ def optimum_task(definition: dict[str, Any], threads: int | None = 1) -> dict[st
             "parameters": tuned.parameters,
             "program": tuned.program,
             "train_fitness": tuned.train_fitness,
+            "choice_fitness": tuned.choice_fitness,
             "test_fitness": tuned.test_fitness,
             "candidates": tuned.candidates,
             "readings": float(readings.mean()),

@@ -1,9 +1,9 @@
 """Yardsticks of every cell of an experiment, computed on any executor and kept in the store.
 
 A cell's yardsticks depend on its condition and model only, not on the experiment's runs: the
-baselines are tuned on 150 training pairs drawn for the cell from the experiment's seed, and
-every yardstick is scored on the cell's test pairs — the pairs its evolved programs are retested
-on. So they are computed once per (condition, model, pairs) and kept in the store's cache
+baselines are tuned on 150 training pairs drawn for the cell from the experiment's seed (the best
+family chosen on as many other pairs of that seed), and every yardstick is scored on the cell's
+test pairs — the pairs its evolved programs are retested on. So they are computed once per (condition, model, pairs) and kept in the store's cache
 (``optima``), shared by every experiment with the same seed, test pairs and model (``paper`` and
 ``quick`` share their cells); each experiment also records its own copy for its report.
 """
@@ -19,7 +19,7 @@ import numpy as np
 from ..config import to_dict
 from ..experiment import Cell, Experiment, SideTask, Store
 from ..sim import Condition
-from . import SIMULATION_STREAM, CellYardsticks, cell_yardsticks
+from . import CHOICE_STREAM, SIMULATION_STREAM, CellYardsticks, cell_yardsticks
 from .optimum import BASELINES_VERSION, definition_params
 
 #: Training pairs the baselines are tuned on, and simulated pairs the Bayes policy's bound uses.
@@ -54,17 +54,21 @@ def yardstick_task(definition: dict[str, Any]) -> dict:
     train = condition.trials(definition["train_seed"], definition["train_pairs"], sim)
     test = condition.test_trials(definition["test_seed"], definition["test_pairs"], sim)
     simulated = condition.trials(definition["test_seed"], definition["simulated_pairs"], sim, stream=SIMULATION_STREAM)
+    choosing = condition.trials(definition["train_seed"], definition["train_pairs"], sim, stream=CHOICE_STREAM)
     return cell_yardsticks(condition, train, test, sim, simulated, threads=1,
-                           max_commands=definition.get("max_commands")).as_dict()
+                           max_commands=definition.get("max_commands"), choosing=choosing).as_dict()
 
 
 def missing_definitions(store: Store, experiment_id: int, experiment: Experiment,
              on_cell: Callable[[int, CellYardsticks], None] | None,
              pairs: tuple[int, int] = (TRAINING_PAIRS, SIMULATED_PAIRS)) -> tuple[dict[int, CellYardsticks], dict]:
     """The cells' stored yardsticks (copying those the cache holds into the experiment) and the
-    definitions of the cells still to compute, by cell index. ``pairs``: the training and
-    simulated pairs of each cell (fewer for a quick atlas)."""
-    done = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
+    definitions of the cells still to compute, by cell index: those with none stored and those
+    whose stored baselines were tuned on an earlier version of the grids (they stay in the store,
+    read as they are, until the new ones replace them). ``pairs``: the training and simulated
+    pairs of each cell (fewer for a quick atlas)."""
+    stored = {cell: CellYardsticks.from_dict(data) for cell, data in store.yardsticks(experiment_id).items()}
+    done = {cell: y for cell, y in stored.items() if y.baselines_version == BASELINES_VERSION}
     definitions = {}
     for cell in experiment.cells():
         if cell.index in done:
