@@ -37,6 +37,7 @@ from monitorgp.yardsticks.baselines import (
     check,
     check_then_pr,
     family_grid,
+    looped_blind_then_pr,
     moves,
     pass_beside,
     periodic,
@@ -92,6 +93,7 @@ LARGE = SimParams(obstacle_size=5.0, goal_spread=0.9)
         (check_then_pr(5, 30, 5, 10), LARGE, ["PR"]),
         (check_then_pr(5, 30, 5, 10, both_sides=True), LARGE, ["PR"]),
         (check(4, 30, after=10, both_sides=True), LARGE, ["check"]),
+        (looped_blind_then_pr(20, 4, None, 5), DEFAULT_PARAMS, ["PR"]),
     ],
     ids=lambda v: v.family if hasattr(v, "family") else None,
 )
@@ -127,6 +129,18 @@ def test_every_family_has_a_grid_and_tuning_takes_the_best_on_training():
         scores = [evaluate(parse_program(c.text), train).fitness[0] for c in grid[:: max(1, len(grid) // 60)]]
         assert tuned.train_fitness >= max(scores) - 1e-9
         assert tuned.test_fitness == pytest.approx(evaluate(parse_program(tuned.program), test).fitness[0])
+
+
+@pytest.mark.parametrize("blind_steps", [5, 37, 150])
+def test_a_looped_blind_approach_runs_in_the_handler_after_the_first_reading(blind_steps):
+    """Any length of approach takes a few commands: the handler's loops end its segment."""
+    candidate = looped_blind_then_pr(blind_steps, 3, None, 5)
+    assert len(parse_program(candidate.text).commands) <= 16
+    (t,) = trace(parse_program(candidate.text), fixed_trials(place_pairs([20.0])))
+    kinds = [e["op"] for e in t.events]
+    first, second = [i for i, op in enumerate(kinds) if op == "MONITOR"][:2]
+    assert kinds[first:second].count("MOVE") == blind_steps  # the whole approach, before the second reading
+    assert all(e["op"] != "MOVE" for e in t.events[:first])
 
 
 def test_a_reduction_without_a_threshold_has_no_stop_and_no_t():

@@ -70,6 +70,7 @@ BASELINE_CLASSES: dict[str, str] = {
     "DPR": PROPORTIONAL,
     "PR²": PROPORTIONAL,
     "blind-then-PR": PROPORTIONAL,
+    "looped-blind-then-PR": PROPORTIONAL,
     "beside-then-PR": PROPORTIONAL,
     "check-then-PR": PROPORTIONAL,  # sight ends the approach, a reading sets the last moves (the reader: PR)
     "check": CHECK,

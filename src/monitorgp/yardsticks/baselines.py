@@ -11,6 +11,11 @@ grid order) and the winner is scored on the test pairs.
   0.1·⌊reading⌋² (nested ``LOOP EVA 3``);
 * ``blind(m)``: face the goal, move m, stop;
 * ``blind-then-PR(m, c, t, R)``: a blind approach of m, then PR(c, t, R);
+* ``looped-blind-then-PR(m, c, t, R)``: blind-then-PR with its blind approach in the EVA 3
+  handler, which a first reading runs: at the end of the handler's segment the approach is a few
+  loops whatever its length (``moves``), where in the main program it takes one MOVE a step, so
+  a 30-command genome can hold an approach of any length before a reduction, at the price of one
+  reading. Evolution found this form at 3–8 and 4–10 before the grids had it;
 * ``beside-then-PR(m, side, c, b)``: a blind approach of m, one reading, a step of ``side`` to the
   left, then b + c·⌊reading⌋ parallel to the normal: an overshoot passes beside the obstacle
   instead of hitting it (the paper's "passes beside, monitors once" cells);
@@ -56,13 +61,13 @@ from ..language import GenomeBatch, format_program, parse_program
 from ..sim import DEFAULT_PARAMS, SimParams, Trials, evaluate, mean_fitness
 
 FAMILIES = ("periodic", "PR", "DPR", "PR²", "blind", "blind-then-PR", "beside-then-PR", "check-then-PR", "pass-beside",
-            "check")
+            "check", "looped-blind-then-PR")
 #: Stream of the pairs on which the tuned families are compared (drawn from the training seed).
 CHOICE_STREAM = 5
 # Families that only read straight ahead at the goal and move on its normal: the one-dimensional
 # reduction the Bayes policy is optimal for. The others look aside (check) or step aside
 # (beside-then-PR, pass-beside), outside it, and can beat the Bayes policy (docs/yardsticks.md).
-ONE_DIMENSIONAL_FAMILIES = ("periodic", "PR", "DPR", "PR²", "blind", "blind-then-PR")
+ONE_DIMENSIONAL_FAMILIES = ("periodic", "PR", "DPR", "PR²", "blind", "blind-then-PR", "looped-blind-then-PR")
 #: Families whose path runs beside the obstacle (the paper's "passes beside").
 BESIDE_FAMILIES = ("beside-then-PR", "pass-beside")
 
@@ -143,6 +148,15 @@ def squared(t: int | None, readings: int, fixed: int = 0, blind: int = 0) -> Can
              *(["MOVE"] * fixed), "LOOP EVA 3 TIMES", "LOOP EVA 3 TIMES", "MOVE"]
     return Candidate("PR²", {**_threshold_parameter(t), "readings": readings, "b": fixed / 10, "m": blind / 10},
                      _program(lines))
+
+
+def looped_blind_then_pr(blind: int, k: int, t: int | None, readings: int) -> Candidate:
+    """A first reading, served by the EVA 3 handler: the blind approach of ``blind`` steps, written
+    as loops at the end of the handler's segment; then PR(c, t, R) without the handler."""
+    main = ["SETCOURSEGOAL", "ENABLE EVA 3", "MONITOR EVA 3", "DISABLE EVA 3", *_repeat(readings), "MONITOR EVA 3",
+            *_threshold(t), "LOOP EVA 3 TIMES", *([f"LOOP {k} TIMES"] if k > 1 else []), "MOVE"]
+    parameters = {"m": blind / 10, "c": k / 10, **_threshold_parameter(t), "readings": readings}
+    return Candidate("looped-blind-then-PR", parameters, _program(main) + _handler(moves(blind)))
 
 
 def _step_left(side: int) -> list[str]:
@@ -248,6 +262,10 @@ def family_grid(family: str, distance: tuple[float, float], params: SimParams = 
                 for t in (None, *range(0, 21, 4)) for r in (3, 4, 5, 6, 8, 10)
                 if not (m % 5 == 0 and r in (5, 10) and t is not None)]  # those the coarse part holds
         return coarse + fine
+    if family == "looped-blind-then-PR":
+        shortest = int(np.floor(lo / step))
+        return [looped_blind_then_pr(m, k, t, r) for m in range(5, shortest + 1, max(1, shortest // 30))
+                for k in range(1, 11) for t in (None, 0, 8, 16) for r in (3, 4, 5, 6, 8)]
     if family == "check":
         lengths = range(0, int(np.floor(lo / step)) + 1, 5)
         afters = sorted({0, *range(1, clear, max(1, clear // 12))})

@@ -23,7 +23,7 @@ from .bayes import BayesPolicy, run_bayes
 from .judging import score
 
 #: Bump when a family's grid or programs change: optima stored under an older version are not reused.
-BASELINES_VERSION = 3
+BASELINES_VERSION = 4
 
 
 def optimum_definition(condition: Condition, sim: SimParams, train_seed: int, train_pairs: int,
