@@ -384,9 +384,10 @@ def test_selection_tunes_each_cell_once_and_resumes_from_the_store(tmp_path):
         first = ms.select(store, SerialExecutor(), candidates, seed=4, train_pairs=12, test_pairs=20, **grid)
         # One cell: the counts differ by at most one, so both are contenders and get a second replicate.
         assert first.computed == 4 and all(len(runs) == 2 for runs in first.replicates.values())
+        assert first.cells == 4  # two candidates × one cell × two replicates, all tuned now
         assert first.replicates[candidates[0]][1].cells[0] != first.results[0].cells[0]  # other pairs
         again = ms.select(store, SerialExecutor(), candidates, seed=4, train_pairs=12, test_pairs=20, **grid)
-        assert again.computed == 0 and again.as_dict() == first.as_dict()
+        assert again.computed == 0 and again.cells == 4 and again.as_dict() == first.as_dict()
         more = ms.select(store, SerialExecutor(), candidates, seed=4, train_pairs=13, test_pairs=20, **grid,
                          replicates=1)
         assert more.computed == 2  # other pairs: a different definition

@@ -94,5 +94,5 @@ def model_select(
         return
     say = Console(highlight=False)
     say.print(text, markup=False, soft_wrap=True, end="")
-    say.print(f"{selection.computed} cells tuned now, {len(chosen) * 15 - selection.computed} read from {db}; "
+    say.print(f"{selection.computed} cells tuned now, {selection.cells - selection.computed} read from {db}; "
               f"{selection.seconds:.0f} s", markup=False)

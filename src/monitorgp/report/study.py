@@ -279,8 +279,9 @@ def _yardstick_rows(study: StudyAnalysis) -> list[list[str]]:
     return rows
 
 
-YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the baseline family best on 150 training pairs "
-                  "drawn for the cell (tuned by exhaustive search over the programs a genome can express); the "
+YARDSTICK_NOTE = ("Per cell, on the cell's test pairs: doing nothing; the best baseline family (each tuned by "
+                  "exhaustive search over the programs a genome can express, on 150 training pairs drawn for the "
+                  "cell, and the families compared on 150 choosing pairs of their own); the "
                   "evolved program (the cell's picked run, by reported fitness where it has one); the Bayes policy of the one-dimensional reduction, at most "
                   "'Bayes gap' below the Bayes-optimal policy (the distance between its simulated value and an "
                   "information-relaxation bound); and the clairvoyant bound no program can beat. The evolved share "

@@ -3,8 +3,9 @@
 A strategy can only be as good as the model lets it be. For each candidate model (simulator
 parameters the paper leaves free) and each cell of the paper's grid, every baseline family is
 tuned on training pairs and scored on test pairs (:mod:`monitorgp.yardsticks.optimum`); the cell's
-*winner* is the family with the best training fitness (chosen as evolved programs are), and it
-agrees with Table 1 by the one rule of :mod:`.paper`. The candidate whose winners agree in the
+*winner* is the family best on as many choosing pairs of its own (each family's program tuned on
+the training pairs: on training fitness a large grid would win by its size), and it agrees with
+Table 1 by the one rule of :mod:`.paper`. The candidate whose winners agree in the
 most cells becomes the default model (docs/model.md); ties go to the one closest to the paper's
 text (:func:`text_distance`).
 """
@@ -118,7 +119,7 @@ def cell_definition(candidate: Candidate, condition: Condition, seed: int, train
 @dataclass(frozen=True)
 class CellWinner:
     condition: Condition
-    family: str  # the tuned family with the best training fitness
+    family: str  # the tuned family best on the choosing pairs
     strategy_class: str
     test_fitness: float
     nothing: float
@@ -234,6 +235,7 @@ class Selection:
     test_pairs: int
     computed: int  # cells tuned now (the rest came from the store)
     seconds: float
+    cells: int = 0  # cells judged, over every replicate: the computed ones and those read from the store
 
     def mean_agreement(self, result: CandidateResult) -> float:
         runs = self.replicates.get(result.candidate, [result])
@@ -270,7 +272,7 @@ def select(store, executor, candidates: Sequence[Candidate], seed: int = 1993, t
 
     started = time.perf_counter()
     conditions = [Condition(w, d) for d in distances for w in noise_levels]
-    computed = 0
+    computed = cells = 0
     judged: dict[Candidate, list[CandidateResult]] = {c: [] for c in candidates}
     field_ = list(candidates)
     for replicate in range(max(1, replicates)):
@@ -291,13 +293,14 @@ def select(store, executor, candidates: Sequence[Candidate], seed: int = 1993, t
         order = sorted(definitions, key=lambda k: -conditions[k[1]].distance[1])
         data = _run_cached(store, executor, optimum_task, {k: definitions[k] for k in order}, tick)
         computed += total - stored
+        cells += total
         for i, c in enumerate(field_):
             judged[c].append(CandidateResult(c, [judge_cell(cond, data[(i, j)]) for j, cond in enumerate(conditions)]))
         if replicate == 0:
             best = max(judged[c][0].agreement for c in field_)
             field_ = [c for c in field_ if judged[c][0].agreement >= best - race_margin]
     results = [judged[c][0] for c in candidates]
-    return Selection(results, judged, seed, train_pairs, test_pairs, computed, time.perf_counter() - started)
+    return Selection(results, judged, seed, train_pairs, test_pairs, computed, time.perf_counter() - started, cells)
 
 
 def _run_cached(store, executor, task, definitions: dict, on_done: Callable[[], None] | None = None) -> dict:
@@ -406,10 +409,11 @@ def markdown(selection: Selection) -> str:
     lines = [
         "# Model selection by the optimum", "",
         f"Every baseline family tuned on {selection.train_pairs} training pairs and scored on "
-        f"{selection.test_pairs} test pairs per cell (seed {selection.seed}); a cell's winner is the family with "
-        "the best training fitness; ✓ = its class (proportional / check / no monitoring / periodic) is that of "
+        f"{selection.test_pairs} test pairs per cell (seed {selection.seed}); a cell's winner is the family best "
+        f"on {selection.train_pairs} choosing pairs of its own (optima stored without them: by training fitness); ✓ = "
+        "its class (proportional / check / no monitoring / periodic) is that of "
         "Table 1's entry (monitorgp.studies.paper). After the family: its lead in test fitness over the best "
-        "family (by training) of another class, ± the standard error of the paired difference. Candidates within "
+        "family (on the same pairs) of another class, ± the standard error of the paired difference. Candidates within "
         "one cell of the best count are judged again on independent pairs (replicates) and ranked by their mean.", "",
         f"**Chosen: {chosen.candidate.name}** — {selection.mean_agreement(chosen):g} of {chosen.judged} cells agree "
         "(mean over its replicates).", "",
