@@ -31,7 +31,7 @@ from .store import (
 
 @app.command()
 def atlas(
-    quick: bool = typer.Option(False, "--quick", help="A small atlas (about half a minute on two cores; docs/atlas.md, \"Cost\")."),
+    quick: bool = typer.Option(False, "--quick", help="A small atlas (under a minute on two cores; docs/atlas.md, \"Cost\")."),
     db: Path = db_option("SQLite results database (the atlas resumes in it)."),
     out: Path = typer.Option(Path("atlas"), "--out", parser=DIRECTORY, metavar="DIR",
                              help="Directory for the atlas's tables, figures and atlas.md."),
