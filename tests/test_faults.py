@@ -206,3 +206,30 @@ def test_a_truncated_store_is_refused_in_one_line_and_left_as_it_is(tmp_path, ca
             err = capsys.readouterr().err
             assert err.count("\n") == 1 and "cannot read as a results database" in err, (fraction, argv, err)
         assert db.read_bytes() == cut and not (tmp_path / "x").exists()
+
+
+WORKER_LOGS = """
+import logging
+from monitorgp.experiment import DaskExecutor
+
+def complain():
+    # What a worker logs when its scheduler is stopped before it, during an interrupt.
+    logging.getLogger("distributed.worker").error("Failed to communicate with scheduler during heartbeat.")
+    return 1
+
+executor = DaskExecutor("local", 1)
+task = executor.submit(complain)
+executor.wait_first([task])
+print(task.result())
+executor.close()
+"""
+
+
+def test_the_workers_of_a_local_cluster_log_nothing_the_command_does_not_say():
+    """A local cluster's workers write to the command's stderr: an error line of their own (with
+    its traceback) would stand beside the command's one line, as it did when an interrupt stopped
+    the scheduler before a worker's heartbeat."""
+    done = subprocess.run([sys.executable, "-c", WORKER_LOGS], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "1"
+    assert "Failed to communicate" not in done.stderr and "ERROR" not in done.stderr, done.stderr

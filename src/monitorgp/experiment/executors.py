@@ -166,12 +166,15 @@ class DaskExecutor:
                 # Ctrl-C reaches only this process, which stops them: each would print its own
                 # traceback otherwise.
                 # Its scheduler's HTTP endpoints take port 8787 if free, else another one with a
-                # UserWarning: a line the user need not see (no dashboard is served).
+                # UserWarning: a line the user need not see (no dashboard is served). The workers'
+                # own log lines are silenced below CRITICAL: a worker whose scheduler is stopped
+                # first (an interrupt) logs an ERROR with a traceback for its failed heartbeat, and
+                # whatever goes wrong in a task reaches this process through its future.
                 with _sigint_ignored(), warnings.catch_warnings():
                     warnings.filterwarnings("ignore", message=r"Port \d+ is already in use", category=UserWarning)
                     self.cluster = LocalCluster(
                         n_workers=workers, threads_per_worker=1, processes=True, host=host,
-                        dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.ERROR,
+                        dashboard_address=None, worker_dashboard_address=None, silence_logs=logging.CRITICAL,
                     )
                 self.client = Client(self.cluster, timeout=timeout)
             else:
