@@ -340,7 +340,7 @@ def test_judging_a_hand_made_cell_picks_the_training_winner_and_measures_its_lea
 def test_the_most_agreement_wins_and_ties_go_to_the_model_closest_to_the_text():
     def result(changes, agreeing):
         cells = [ms.CellWinner(Condition(w, d), "PR", paper.PROPORTIONAL, 1.0, 1.0, runner_up=None, lead=None,
-                               train_lead=None, lead_standard_error=None, agrees=i < agreeing, monitors_once=False,
+                               choice_lead=None, lead_standard_error=None, agrees=i < agreeing, monitors_once=False,
                                passes_beside=False)
                  for i, (w, d) in enumerate((w, d) for d in ms.PAPER_DISTANCES for w in ms.PAPER_NOISE)]
         return ms.CandidateResult(ms.Candidate(changes), cells)

@@ -125,7 +125,7 @@ class CellWinner:
     nothing: float
     runner_up: str | None  # the best family (by training fitness) of another class
     lead: float | None  # winner − runner-up, test fitness
-    train_lead: float | None  # winner − runner-up on the pairs the choice was made on (the margin of the choice)
+    choice_lead: float | None  # winner − runner-up on the pairs the choice was made on (the margin of the choice)
     lead_standard_error: float | None  # of the paired per-trial difference
     agrees: bool | None  # None: not a cell of Table 1
     monitors_once: bool
@@ -138,7 +138,7 @@ class CellWinner:
             "noise": self.condition.noise, "distance": list(self.condition.distance), "winner": self.family,
             "class": self.strategy_class, "test_fitness": round(self.test_fitness, 2), "nothing": round(self.nothing, 2),
             "runner_up": self.runner_up, "lead": None if self.lead is None else round(self.lead, 2),
-            "train_lead": None if self.train_lead is None else round(self.train_lead, 2),
+            "choice_lead": None if self.choice_lead is None else round(self.choice_lead, 2),
             "lead_standard_error": None if self.lead_standard_error is None else round(self.lead_standard_error, 2),
             "agrees": self.agrees, "monitors_once": self.monitors_once, "passes_beside": self.passes_beside,
             "paper": paper.TABLE_1.get((self.condition.noise, self.condition.distance)),
@@ -174,7 +174,7 @@ def judge_cell(condition: Condition, data: dict[str, Any]) -> CellWinner:
         condition=condition, family=winner["family"], strategy_class=winner_class,
         test_fitness=winner["test_fitness"], nothing=data["nothing"],
         runner_up=None if runner_up is None else runner_up["family"], lead=lead,
-        train_lead=None if runner_up is None else _selection_fitness(winner) - _selection_fitness(runner_up),
+        choice_lead=None if runner_up is None else _selection_fitness(winner) - _selection_fitness(runner_up),
         lead_standard_error=se,
         agrees=paper.agrees(winner_class, condition.noise, condition.distance),
         monitors_once=once, passes_beside=beside,

@@ -15,7 +15,7 @@ grid order) and the winner is scored on the test pairs.
   handler, which a first reading runs: at the end of the handler's segment the approach is a few
   loops whatever its length (``moves``), where in the main program it takes one MOVE a step, so
   a 30-command genome can hold an approach of any length before a reduction, at the price of one
-  reading. Evolution found this form at 3–8 and 4–10 before the grids had it;
+  reading. Evolution finds this form at 3–8 and 4–10;
 * ``beside-then-PR(m, side, c, b)``: a blind approach of m, one reading, a step of ``side`` to the
   left, then b + c·⌊reading⌋ parallel to the normal: an overshoot passes beside the obstacle
   instead of hitting it (the paper's "passes beside, monitors once" cells);
