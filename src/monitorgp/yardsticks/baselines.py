@@ -225,7 +225,9 @@ def family_grid(family: str, distance: tuple[float, float], params: SimParams = 
     step = params.step_length
     reach = int(np.ceil(hi / step))
     half = int(round(params.obstacle_size / 2 / step))  # half the obstacle, in steps
-    approaches = range(0, int(np.floor(lo / step)) + 1, max(5, int(np.floor(lo / step)) // 6))
+    shortest = int(np.floor(lo / step))  # the nearest start, in steps
+    approaches = range(0, shortest + 1, max(5, shortest // 6))
+    fine_step = max(1, shortest // 30)  # blind approaches in single steps, in 30 steps beyond 3
     thresholds = range(0, 31, 2)
     if family == "periodic":
         sizes = sorted(set(range(1, 31)) | set(range(35, 101, 5)))
@@ -254,20 +256,17 @@ def family_grid(family: str, distance: tuple[float, float], params: SimParams = 
         lengths = range(0, reach + 2 * half + 1, max(1, reach // 60))
         return [pass_beside(side, n) for side in sorted({*range(1, clear + 8, max(1, clear // 10))}) for n in lengths]
     if family == "blind-then-PR":
-        shortest = int(np.floor(lo / step))
         coarse = [proportional(k, t, r, blind=m) for m in range(5, shortest + 1, 5) for k in range(1, 11)
                   for t in range(0, 21, 2) for r in (5, 10)]
-        fine_lengths = range(1, shortest + 1, max(1, shortest // 30))
-        fine = [proportional(k, t, r, blind=m) for m in fine_lengths for k in range(1, 11)
+        fine = [proportional(k, t, r, blind=m) for m in range(1, shortest + 1, fine_step) for k in range(1, 11)
                 for t in (None, *range(0, 21, 4)) for r in (3, 4, 5, 6, 8, 10)
                 if not (m % 5 == 0 and r in (5, 10) and t is not None)]  # those the coarse part holds
         return coarse + fine
     if family == "looped-blind-then-PR":
-        shortest = int(np.floor(lo / step))
-        return [looped_blind_then_pr(m, k, t, r) for m in range(5, shortest + 1, max(1, shortest // 30))
+        return [looped_blind_then_pr(m, k, t, r) for m in range(5, shortest + 1, fine_step)
                 for k in range(1, 11) for t in (None, 0, 8, 16) for r in (3, 4, 5, 6, 8)]
     if family == "check":
-        lengths = range(0, int(np.floor(lo / step)) + 1, 5)
+        lengths = range(0, shortest + 1, 5)
         afters = sorted({0, *range(1, clear, max(1, clear // 12))})
         return [check(s, min(1000, int(np.ceil((reach - m) / s)) + 2), m, a, both) for m in lengths
                 for s in range(1, 11) for a in afters for both in (False, True)]
