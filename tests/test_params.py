@@ -90,7 +90,7 @@ STORED_BEFORE = {
     "training_closeness_scale": None, "training_tail_weight": 0.0, "training_tail_slope": 0.0,
     "shaping_generations": 0, "training_tail_join": 2.0, "final_selection_pairs": 0, "final_selection_rounds": 1,
     "final_selection_unseen": False, "final_selection_archive": False, "report_pairs": 0, "archive_share": 0.0,
-    "confirmation_pairs": 0, "archive_rescore": False,
+    "confirmation_pairs": 0, "polish_pairs": 0, "polish_steps": 0, "polish_candidates": 1, "archive_rescore": False,
 }
 
 

@@ -25,6 +25,7 @@ from ..sim import DEFAULT_PARAMS, Condition, SimParams
 from .archive import Archive
 from .operators import crossover, initial_population, mutate, tournament
 from .params import DEFAULT_GA, GAParams
+from .polish import polish_result
 from .scoring import Champion, Offspring, Scored, Scorer, Spent
 from .state import GAState, LogRow
 
@@ -263,9 +264,28 @@ def evolve(
             on_generation(state, row)
     if reason is not None and params.final_selection_pairs > 0:
         state = final_selection(scorer, state)
+    if reason is not None and params.polish_pairs > 0 and params.polish_steps > 0:
+        state = polished(scorer, state)
     if reason is not None and params.report_pairs > 0:
         state = reported(scorer, state)
     return RunResult(state=state, logbook=logbook, stop_reason=reason)
+
+
+def polished(scorer: Scorer, state: GAState) -> GAState:
+    """The run's result after polishing (evolve.polish): its constants tuned on pairs the search,
+    the final selection and the report never saw (with ``polish_candidates`` above 1, the best of
+    that many candidates polished). A changed result's best fitness is its score on the pairs
+    polishing last scored it on (an unchanged one keeps its own); the reported fitness, measured after, is
+    the polished genome's. Deterministic; a state already polished is returned as it is."""
+    if state.polished:
+        return state
+    mark = scorer.mark()
+    commands, pointers, changed, score = polish_result(scorer, *final_candidates(scorer.params, state))
+    spent = scorer.since(mark)
+    return replace(state, best_commands=commands, best_pointers=pointers, polished=True,
+                   best_fitness=score if changed else state.best_fitness,
+                   evaluations=state.evaluations + spent.evaluations, trials=state.trials + spent.trials,
+                   executed_commands=_more(state.executed_commands, spent))
 
 
 def reported(scorer: Scorer, state: GAState) -> GAState:
@@ -304,17 +324,7 @@ def final_selection(scorer: Scorer, state: GAState) -> GAState:
     if state.selected:
         return state
     mark = scorer.mark()
-    top = np.argsort(-state.fitness, kind="stable")[: max(1, scorer.params.elite_count)]
-    commands = np.concatenate([state.best_commands[None], state.commands[top]])
-    pointers = np.concatenate([state.best_pointers[None], state.pointers[top]])
-    archive = state.archive
-    if scorer.params.final_selection_archive and archive is not None:
-        # The archive's members are the best of behaviours the elite no longer holds (another
-        # reading count, another share moved by readings): on fresh pairs one of them may beat
-        # an elite of near-clones that all fit the same training noise.
-        filled = archive.filled
-        commands = np.concatenate([commands, archive.commands[filled]])
-        pointers = np.concatenate([pointers, archive.pointers[filled]])
+    commands, pointers = final_candidates(scorer.params, state)
     if scorer.params.final_selection_rounds == 1:
         scores = scorer.model_fitness(commands, pointers, scorer.selection_trials())
         best = int(np.argmax(scores))
@@ -326,6 +336,23 @@ def final_selection(scorer: Scorer, state: GAState) -> GAState:
                    best_fitness=score, evaluations=state.evaluations + spent.evaluations,
                    trials=state.trials + spent.trials, executed_commands=_more(state.executed_commands, spent),
                    selected=True)
+
+
+def final_candidates(params: GAParams, state: GAState) -> tuple[np.ndarray, np.ndarray]:
+    """(commands, pointers) of the candidates for the run's result, the best so far first: it,
+    the final elite and, with ``final_selection_archive``, the archive's members."""
+    top = np.argsort(-state.fitness, kind="stable")[: max(1, params.elite_count)]
+    commands = np.concatenate([state.best_commands[None], state.commands[top]])
+    pointers = np.concatenate([state.best_pointers[None], state.pointers[top]])
+    archive = state.archive
+    if params.final_selection_archive and archive is not None:
+        # The archive's members are the best of behaviours the elite no longer holds (another
+        # reading count, another share moved by readings): on fresh pairs one of them may beat
+        # an elite of near-clones that all fit the same training noise.
+        filled = archive.filled
+        commands = np.concatenate([commands, archive.commands[filled]])
+        pointers = np.concatenate([pointers, archive.pointers[filled]])
+    return commands, pointers
 
 
 def successive_halving(scorer: Scorer, commands: np.ndarray, pointers: np.ndarray) -> tuple[int, float]:

@@ -295,6 +295,20 @@ _WRITTEN: tuple[Parameter, ...] = (
                  "record climbs by chance and would prolong the run (0: every record counts)",
                  lambda v: None if (v == 0 or 2 <= v <= MAX_PAIRS) else f"0 or at least 2 and at most {MAX_PAIRS}",
                  neutral=0),
+    _added_later("polish_pairs", (0, 0, 0, 0, 0, 0, 0),
+                 "n > 0: after the final selection the result is polished (evolve.polish): each step scores every "
+                 "genome one change away (an operand ±1, a command deleted or duplicated, a MOVE inserted, a "
+                 "handler pointer ±1) on n pairs of the training stream that nothing else uses, and the best of "
+                 "them becomes the result if 1000 fresh pairs confirm it by two standard errors — the shape the "
+                 "search found, with its constants tuned (0: no polishing)", at_least(0, MAX_PAIRS), neutral=0),
+    _added_later("polish_steps", (0, 0, 0, 0, 0, 0, 0),
+                 "the most steps polishing takes (it stops earlier when no neighbour is confirmed)",
+                 at_least(0, 1000), neutral=0),
+    _added_later("polish_candidates", (1, 1, 1, 1, 1, 1, 1),
+                 "k > 1: polishing tunes the result and the k − 1 other candidates of the final selection (the "
+                 "elite, the archive) best on the polishing pairs, and the best of them on 2000 further pairs is the "
+                 "result: the best shape may be one whose constants the search never tuned (1: the result alone)",
+                 at_least(1, 1000), neutral=1),
     _added_later("archive_rescore", (False, False, False, False, False, False, True),
                  "with resampled training noise, whether every fresh draw rescores the archive's members on it, so "
                  "that a member a lucky draw (or a short race) flattered stops holding its cell against newcomers "
@@ -386,6 +400,9 @@ class GAParams:
     report_pairs: int = _field("report_pairs")
     archive_share: float = _field("archive_share")
     confirmation_pairs: int = _field("confirmation_pairs")
+    polish_pairs: int = _field("polish_pairs")
+    polish_steps: int = _field("polish_steps")
+    polish_candidates: int = _field("polish_candidates")
     archive_rescore: bool = _field("archive_rescore")
 
     def __post_init__(self) -> None:

@@ -42,6 +42,7 @@ from ..sim import (
 )
 from .archive import Archive, cell_measures, cells_of
 from .params import DEFAULT_GA, GAParams
+from .polish import POLISH_CHOICE_PAIRS, POLISH_CONFIRMATION_PAIRS
 from .state import GAState
 
 #: Training noise of generation g in "resample" mode comes from noise stream RESAMPLE_BASE + g.
@@ -118,6 +119,11 @@ def _scored_from(fitness: np.ndarray, looks: np.ndarray) -> Scored:
 def _draws(state: GAState) -> np.ndarray:
     """Draws each member's fitness averages (all 1 in a state that keeps no memory)."""
     return state.draws if state.draws is not None else np.ones(len(state.fitness), dtype=np.int64)
+
+
+def _beats(difference: np.ndarray) -> bool:
+    """Whether per-pair differences show a gain: their mean above two standard errors."""
+    return bool(difference.mean() > 2.0 * difference.std(ddof=1) / np.sqrt(len(difference)))
 
 
 class Spent(NamedTuple):
@@ -233,6 +239,35 @@ class Scorer:
                 ("confirmation", self.condition, self.seed, p.confirmation_pairs, self.sim, first),
                 lambda: self.condition.trials(self.seed, p.confirmation_pairs, self.sim, first=first).widened())
         return self._confirmation
+
+    def _polish_base(self) -> int:
+        """Where polishing's pairs begin in the training stream: after the confirmation's."""
+        p = self.params
+        return p.training_pairs + p.selection_span + p.report_pairs + p.confirmation_pairs
+
+    def polish_trials(self) -> Trials:
+        """GAParams.polish_pairs pairs of the training stream after every other use of it: the
+        pairs polishing (evolve.polish) scores each step's neighbours on."""
+        return self.condition.trials(self.seed, self.params.polish_pairs, self.sim, first=self._polish_base())
+
+    def polish_choice_trials(self) -> Trials:
+        """POLISH_CHOICE_PAIRS pairs after the polishing pairs, on which the best of several
+        polished candidates is chosen."""
+        return self.condition.trials(self.seed, POLISH_CHOICE_PAIRS, self.sim,
+                                     first=self._polish_base() + self.params.polish_pairs)
+
+    def polish_confirms(self, challenger: tuple[np.ndarray, np.ndarray], incumbent: tuple[np.ndarray, np.ndarray],
+                        block: int) -> bool:
+        """Whether the challenger beats the incumbent by more than two standard errors of their
+        per-pair difference, by the model's fitness, on the ``block``-th set of
+        POLISH_CONFIRMATION_PAIRS pairs after the choice's (each try of polishing its own)."""
+        first = (self._polish_base() + self.params.polish_pairs + POLISH_CHOICE_PAIRS
+                 + block * POLISH_CONFIRMATION_PAIRS)
+        trials = self.condition.trials(self.seed, POLISH_CONFIRMATION_PAIRS, self.sim, first=first)
+        result = self._evaluate(np.stack([challenger[0], incumbent[0]]), np.stack([challenger[1], incumbent[1]]),
+                                trials, self.sim)
+        fitness = result.measure("fitness")
+        return _beats(fitness[0] - fitness[1])
 
     # ------------------------------------------------------------------------- accounting
 
@@ -455,8 +490,7 @@ class Scorer:
         result = self._evaluate(np.stack([challenger[0], incumbent[0]]), np.stack([challenger[1], incumbent[1]]),
                                 self.confirmation_trials(), self.sim_at(generation))
         rewards = self.trial_rewards(result, generation)
-        difference = rewards[0] - rewards[1]
-        return bool(difference.mean() > 2.0 * difference.std(ddof=1) / np.sqrt(len(difference)))
+        return _beats(rewards[0] - rewards[1])
 
     def model_reward_from(self, state: GAState, generation: int) -> GAState:
         """``state`` as the search keeps it once it trains on the model's fitness, from generation

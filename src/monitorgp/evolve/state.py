@@ -72,6 +72,9 @@ class GAState:
     # Whether the final selection (GAParams.final_selection_pairs) has chosen the result: a
     # finished run resumed from its state does not choose again.
     selected: bool = False
+    # Whether polishing (GAParams.polish_pairs) has tuned the result: a finished run resumed from
+    # its state does not polish again.
+    polished: bool = False
 
     def __post_init__(self) -> None:
         if self.reading_driven is None:
