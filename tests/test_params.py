@@ -64,6 +64,8 @@ def test_the_named_settings_differ_where_the_docs_say():
     assert differ["confirmed"] - differ["resampled-raced"] == {"confirmation_pairs", "block_duplicate_weight"}
     assert {p.name for p in TABLE if p.value("confirmed") != p.value("resampled-raced")} == {
         "confirmation_pairs", "block_duplicate_weight"}
+    assert {p.name for p in TABLE if p.value("polished") != p.value("confirmed")} == {
+        "polish_pairs", "polish_steps", "polish_candidates"}
 
 
 def test_the_docs_table_is_the_parameter_table():

@@ -24,6 +24,7 @@ RUNS = [
     ("resampled-raced", 1.0, (2.0, 10.0), 21, {"population": 150, "max_generations": 50}),
     ("resampled-raced", 0.2, (15.0, 18.0), 22, {"population": 150, "max_generations": 45}),
     ("confirmed", 1.0, (2.0, 10.0), 21, {"population": 150, "max_generations": 60}),
+    ("polished", 1.0, (2.0, 10.0), 21, {"population": 150, "max_generations": 60}),
 ]
 
 

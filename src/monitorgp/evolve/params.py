@@ -15,7 +15,8 @@ grows a step at a time); *resampled-raced*, with the training noise drawn afresh
 draw, variation that keeps the code, training starts in strata and the final choice over an
 archive (a typical run nearer the cell's best); and *confirmed*, in which a new best counts only
 if 1000 pairs of its own confirm it and a block of commands can be duplicated (the same typical
-run at raced-dup's wall time).
+run at raced-dup's wall time). *polished* (by name) is confirmed with its result tuned after the
+search by hill climbing over its constants (evolve.polish).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ MAX_POPULATION = 100_000
 
 #: The named settings, in the order of the table's columns.
 SETTING_NAMES = ("paper-literal", "calibrated-v1", "calibrated", "resampled", "raced", "raced-dup", "resampled-raced",
-                 "confirmed")
+                 "confirmed", "polished")
 SETTING_MEANINGS = {
     "paper-literal": "the paper's GA exactly (docs/spec.md §6): 15 training pairs, mutation 1/500, patience 120",
     "calibrated-v1": "calibrated on 60 training pairs, without the shaped tail or the behaviour archive",
@@ -56,10 +57,16 @@ SETTING_MEANINGS = {
     "confirmed": "the default: resampled-raced in which a new best counts only if 1000 pairs of its own confirm it, and a "
                  "block of commands can be duplicated: its median run as near the cell's best as resampled-raced's, "
                  "at raced-dup's wall time and fewer trials (docs/calibration.md)",
+    "polished": "confirmed whose result is polished: the result and the three other final candidates best on 1000 "
+                "pairs of their own are tuned by hill climbing over their constants (an operand ±1, a command "
+                "deleted or duplicated, a MOVE inserted, each step confirmed on fresh pairs), and the best of the "
+                "four is the result: its median run nearer the cell's best at 1.04 times confirmed's trials "
+                "(docs/calibration.md, \"Polishing the result\")",
 }
 #: Named settings written as another's column with a few values changed: (that setting, the changes).
 DERIVED_SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "confirmed": ("resampled-raced", {"confirmation_pairs": 1000, "block_duplicate_weight": 1.0}),
+    "polished": ("confirmed", {"polish_pairs": 1000, "polish_steps": 20, "polish_candidates": 4}),
 }
 DEFAULT_SETTING = "confirmed"
 
@@ -510,6 +517,7 @@ RACED = GA_SETTINGS["raced"]
 RACED_DUP = GA_SETTINGS["raced-dup"]
 RESAMPLED_RACED = GA_SETTINGS["resampled-raced"]
 CONFIRMED = GA_SETTINGS["confirmed"]
+POLISHED = GA_SETTINGS["polished"]
 #: The default setting's parameters (``GAParams()`` equals it).
 DEFAULT_GA = GA_SETTINGS[DEFAULT_SETTING]
 PAPER_LITERAL = GA_SETTINGS["paper-literal"]
