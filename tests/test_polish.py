@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from monitorgp.evolve import CONFIRMED, GAState, Scorer, evolve
 from monitorgp.evolve.polish import (
@@ -14,7 +16,7 @@ from monitorgp.evolve.polish import (
     polish,
     polish_result,
 )
-from monitorgp.language import DEFAULT_LANGUAGE, Genome, format_program, parse_program
+from monitorgp.language import DEFAULT_LANGUAGE, Genome, format_program, parse_program, random_batch
 from monitorgp.sim import TEST_STREAM, Condition, evaluate
 
 CONDITION = Condition(0.2, (2.0, 10.0))
@@ -49,6 +51,16 @@ def test_every_neighbour_is_one_change_away_and_legal():
         same = (c == g.commands).all(axis=1)
         shifted = (c[1:] == g.commands[:-1]).all(axis=1) | (c[:-1] == g.commands[1:]).all(axis=1)
         assert same.sum() >= 7 or shifted.sum() >= 3 or (same.all() and (p != g.pointers).sum() == 1)
+
+
+@given(seed=st.integers(0, 2**32 - 1), length=st.integers(1, 30), into_nop=st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_neighbours_of_any_genome_are_canonical_with_pointers_in_range(seed, length, into_nop):
+    batch = random_batch(np.random.default_rng(seed), 1, length)
+    commands, pointers = neighbours(batch.commands[0], batch.pointers[0], DEFAULT_LANGUAGE, into_nop)
+    assert commands.shape[1:] == (length, 3) and len(commands) == len(pointers) >= 1
+    assert np.array_equal(DEFAULT_LANGUAGE.canonical_commands(commands), commands)
+    assert ((pointers >= 0) & (pointers <= length)).all()
 
 
 def test_polishing_lengthens_a_short_blind_approach_and_the_gain_holds_on_fresh_pairs():
