@@ -162,6 +162,7 @@ class Scorer:
     # only the varied genomes' keys are computed; rebuilt from the state after a resume.
     _keys: tuple[int, list[bytes]] | None = field(default=None, repr=False)
     _confirmation: Trials | None = field(default=None, repr=False)
+    _polish: Trials | None = field(default=None, repr=False)  # polishing's pairs, built once (each candidate scores on them)
 
     # ------------------------------------------------------------------------- trials
 
@@ -248,7 +249,10 @@ class Scorer:
     def polish_trials(self) -> Trials:
         """GAParams.polish_pairs pairs of the training stream after every other use of it: the
         pairs polishing (evolve.polish) scores each step's neighbours on."""
-        return self.condition.trials(self.seed, self.params.polish_pairs, self.sim, first=self._polish_base())
+        if self._polish is None:
+            self._polish = self.condition.trials(self.seed, self.params.polish_pairs, self.sim,
+                                                 first=self._polish_base())
+        return self._polish
 
     def polish_choice_trials(self) -> Trials:
         """POLISH_CHOICE_PAIRS pairs after the polishing pairs, on which the best of several
