@@ -76,7 +76,7 @@ def test_polishing_lengthens_a_short_blind_approach_and_the_gain_holds_on_fresh_
     assert difference.mean() > 3 * difference.std(ddof=1) / np.sqrt(len(difference))
     again = polish(Scorer(CONDITION, 5, params), start.commands, start.pointers)
     assert np.array_equal(again[0], commands) and again[2] == taken and again[3] == score  # deterministic
-    # every try's confirmation pairs lie after the choice's, which follow the polishing pairs
+    # each step taken scored the challenger and the result on 1000 confirmation pairs, counted
     assert scorer.trials >= taken * 2 * POLISH_CONFIRMATION_PAIRS
 
 

@@ -305,9 +305,9 @@ _WRITTEN: tuple[Parameter, ...] = (
     _added_later("polish_pairs", (0, 0, 0, 0, 0, 0, 0),
                  "n > 0: after the final selection the result is polished (evolve.polish): each step scores every "
                  "genome one change away (an operand ±1, a command deleted or duplicated, a MOVE inserted, a "
-                 "handler pointer ±1) on n pairs of the training stream that nothing else uses, and the best of "
-                 "them becomes the result if 1000 fresh pairs confirm it by two standard errors — the shape the "
-                 "search found, with its constants tuned (0: no polishing)", at_least(0, MAX_PAIRS), neutral=0),
+                 "handler pointer ±1) on n pairs of the training stream that nothing else uses, and the first of "
+                 "its three best there that beats the result by two standard errors on 1000 fresh pairs becomes the "
+                 "result — the shape the search found, with its constants tuned (0: no polishing)", at_least(0, MAX_PAIRS), neutral=0),
     _added_later("polish_steps", (0, 0, 0, 0, 0, 0, 0),
                  "the most steps polishing takes (it stops earlier when no neighbour is confirmed)",
                  at_least(0, 1000), neutral=0),
