@@ -185,12 +185,18 @@ def test_evolve_json_reports_the_run_and_resumes_finished_runs(capsys, tmp_path)
     assert isinstance(first["reported_fitness"], float) and first["reported_fitness"] != first["train_fitness"]
     status, out, _ = cli(capsys, *args)  # the same arguments: the stored run, not a new one
     assert json.loads(out) == first
-    # Without report pairs the search is the same, and nothing is reported.
-    status, out, err = cli(capsys, *args[:-1], "--set", "report_pairs=0", "--json")
+    # Without report pairs the search is the same, and nothing is reported. (Not so the polished
+    # result: polishing's pairs follow the report's in the training stream.)
+    confirmed = [*args[:-1], "--ga-settings", "confirmed", "--json"]
+    status, out, err = cli(capsys, *confirmed)
+    assert status == 0, err
+    reported = json.loads(out)
+    status, out, err = cli(capsys, *confirmed[:-1], "--set", "report_pairs=0", "--json")
     assert status == 0, err
     unreported = json.loads(out)
-    assert unreported["best_program"] == first["best_program"] and unreported["train_fitness"] == first["train_fitness"]
-    assert unreported["reported_fitness"] is None
+    assert unreported["best_program"] == reported["best_program"]
+    assert unreported["train_fitness"] == reported["train_fitness"]
+    assert unreported["reported_fitness"] is None and reported["reported_fitness"] is not None
 
 
 def test_evolve_human_output_ends_with_the_program_and_fitness(capsys, tmp_path):

@@ -87,12 +87,15 @@ def test_paper_literal_preset_is_the_specified_study():
 
 
 def test_paper_preset_is_the_paper_grid_with_the_default_ga():
-    from monitorgp.evolve import CALIBRATED, CONFIRMED, DEFAULT_GA
+    from monitorgp.evolve import CALIBRATED, CONFIRMED, DEFAULT_GA, POLISHED
 
     paper, literal = load_preset("paper"), load_preset("paper-literal")
     assert (paper.noise_levels, paper.distance_ranges, paper.seeds_per_cell, paper.ga.test_pairs) == (
         literal.noise_levels, literal.distance_ranges, literal.seeds_per_cell, literal.ga.test_pairs)
-    assert paper.ga == DEFAULT_GA == CONFIRMED and literal.ga != DEFAULT_GA
+    assert paper.ga == DEFAULT_GA == POLISHED and literal.ga != DEFAULT_GA
+    confirmed = load_preset("paper-confirmed")  # the default before polishing, the same seeds
+    assert confirmed.ga == CONFIRMED
+    assert [(s.condition, s.seed) for _, _, s in confirmed.runs()] == [(s.condition, s.seed) for _, _, s in paper.runs()]
     assert load_preset("calibration").ga == CALIBRATED
 
 

@@ -88,7 +88,7 @@ def test_shares_judged_on_many_fresh_pairs(atlas_store):
             assert (baseline, nothing) == (pytest.approx(1.0), pytest.approx(0.0))
             assert m.judged_shares == pytest.approx(list((fitness[:-2] - fitness[-1]) / (fitness[-2] - fitness[-1])))
             checked += 1
-        best = max(range(len(records)), key=lambda k: (records[k].best_fitness, -records[k].id))
+        best = max(range(len(records)), key=lambda k: (records[k].picking_fitness, -records[k].id))
         assert m.judged_best_share == m.judged_shares[best]
         assert m.judged_median_share == pytest.approx(float(np.median(m.judged_shares)))
         assert m.row()["judged_best_share"] == round(m.judged_best_share, 3)

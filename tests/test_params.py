@@ -16,6 +16,7 @@ from monitorgp.evolve import (
     CONFIRMED,
     DEFAULT_GA,
     GA_SETTINGS,
+    POLISHED,
     RACED,
     RACED_DUP,
     REMOVED_LEVERS,
@@ -43,7 +44,8 @@ def test_the_table_has_a_row_for_every_field_and_every_setting_is_its_column():
         assert len(parameter.values) == len(SETTING_NAMES), parameter.name
         for name in SETTING_NAMES:
             assert getattr(GA_SETTINGS[name], parameter.name) == parameter.value(name), (name, parameter.name)
-    assert GAParams() == DEFAULT_GA == CONFIRMED == GA_SETTINGS["confirmed"] != GA_SETTINGS["raced-dup"] == RACED_DUP
+    assert GAParams() == DEFAULT_GA == POLISHED == GA_SETTINGS["polished"] != GA_SETTINGS["confirmed"] == CONFIRMED
+    assert CONFIRMED != GA_SETTINGS["raced-dup"] == RACED_DUP
     assert RACED_DUP != GA_SETTINGS["raced"] == RACED
     assert RACED != GA_SETTINGS["calibrated"] == CALIBRATED
 
@@ -92,7 +94,8 @@ STORED_BEFORE = {
     "training_closeness_scale": None, "training_tail_weight": 0.0, "training_tail_slope": 0.0,
     "shaping_generations": 0, "training_tail_join": 2.0, "final_selection_pairs": 0, "final_selection_rounds": 1,
     "final_selection_unseen": False, "final_selection_archive": False, "report_pairs": 0, "archive_share": 0.0,
-    "confirmation_pairs": 0, "polish_pairs": 0, "polish_steps": 0, "polish_candidates": 1, "archive_rescore": False,
+    "confirmation_pairs": 0, "polish_pairs": 0, "polish_steps": 0, "polish_candidates": 1, "polish_by_cell": False,
+    "archive_rescore": False,
 }
 
 

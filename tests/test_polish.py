@@ -5,13 +5,16 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from monitorgp.evolve import CONFIRMED, GAState, Scorer, evolve
+from monitorgp.evolve.archive import behaviour_cells
 from monitorgp.evolve.polish import (
     POLISH_CHOICE_PAIRS,
     POLISH_CONFIRMATION_PAIRS,
+    _best_of_other_cells,
     neighbours,
     polish,
     polish_result,
@@ -105,10 +108,31 @@ def test_of_several_candidates_the_best_polished_one_is_the_result():
     assert not np.array_equal(chosen, first[0])  # here another candidate's shape wins
 
 
-def test_a_polished_run_is_deterministic_across_threads_and_a_resume_and_polishes_once():
+def test_by_cell_the_other_candidates_are_other_shapes_before_near_clones():
+    params = replace(CONFIRMED, polish_pairs=300, polish_steps=2, polish_candidates=3, polish_by_cell=True)
+    scorer = Scorer(CONDITION, 7, params)
+    reading = genome("SETCOURSEGOAL\nLOOP 5 TIMES\nMONITOR EVA 3\nLOOP EVA 3 TIMES\nMOVE")
+    candidates = [blind(6), blind(5), blind(7), blind(4), reading, blind(1)]
+    commands = np.stack([g.commands for g in candidates])
+    pointers = np.stack([g.pointers for g in candidates])
+    looks = evaluate(candidates, scorer.polish_trials())
+    cells, score = behaviour_cells(looks.measures), looks.fitness
+    assert len(set(cells[[0, 1, 2, 3, 5]].tolist())) == 1 and cells[4] != cells[0]  # blind ones share a cell
+    clones_by_score = sorted([1, 2, 3, 5], key=lambda i: -score[i])
+    assert score[clones_by_score[1]] > score[4]  # two blind clones would be chosen by score alone
+    distinct = np.arange(len(candidates))
+    chosen = _best_of_other_cells(scorer, commands, pointers, distinct, 2).tolist()
+    assert chosen == [4, clones_by_score[0]]  # the other cell first, then the best of the rest
+    assert _best_of_other_cells(scorer, commands, pointers, distinct, 5).tolist() == [4] + clones_by_score
+    _, _, changed, _ = polish_result(scorer, commands, pointers)
+    assert changed
+
+
+@pytest.mark.parametrize("by_cell", [False, True])
+def test_a_polished_run_is_deterministic_across_threads_and_a_resume_and_polishes_once(by_cell):
     base = replace(CONFIRMED, population=60, max_generations=40, stagnation_limit=15, final_selection_pairs=40,
                    report_pairs=200, confirmation_pairs=200)
-    params = replace(base, polish_pairs=200, polish_steps=4, polish_candidates=2)
+    params = replace(base, polish_pairs=200, polish_steps=4, polish_candidates=2, polish_by_cell=by_cell)
     whole = evolve(CONDITION, 3, params, threads=1)
     assert whole.state.polished and whole.stop_reason is not None
     two = evolve(CONDITION, 3, params, threads=2)

@@ -3,11 +3,11 @@
 :data:`TABLE` has one row per parameter: what it means, what values it may take, its value in
 each named setting (``--ga-settings``, ``ga_settings`` in experiment files), and the value that a
 stored definition lacking it means. Everything else is read off the table: the fields' defaults
-(the *confirmed* column, :data:`DEFAULT_SETTING`), the named settings (:data:`GA_SETTINGS`),
+(the *polished* column, :data:`DEFAULT_SETTING`), the named settings (:data:`GA_SETTINGS`),
 validation, the CLI's help and the table of docs/evolution.md (:func:`settings_markdown`, checked
 by a test).
 
-The default is *confirmed*. Its ancestry, each step measured (docs/calibration.md): *calibrated*
+The default is *polished*. Its ancestry, each step measured (docs/calibration.md): *calibrated*
 (chosen by experiment, because with the paper's settings evolution does not find proportional
 reduction); *raced-dup*, with racing over the training pairs (a third of the trials), a fitness
 reported on pairs the search never saw and a mutation that duplicates a command (a blind approach
@@ -15,8 +15,9 @@ grows a step at a time); *resampled-raced*, with the training noise drawn afresh
 draw, variation that keeps the code, training starts in strata and the final choice over an
 archive (a typical run nearer the cell's best); and *confirmed*, in which a new best counts only
 if 1000 pairs of its own confirm it and a block of commands can be duplicated (the same typical
-run at raced-dup's wall time). *polished* (by name) is confirmed with its result tuned after the
-search by hill climbing over its constants (evolve.polish).
+run at raced-dup's wall time); and *polished*, confirmed with its result and three other final
+candidates tuned after the search by hill climbing over their constants (evolve.polish): the
+median run nearer the cell's best, at raced-dup's wall time.
 """
 
 from __future__ import annotations
@@ -54,10 +55,10 @@ SETTING_MEANINGS = {
                        "variation that keeps the code, starts in strata, a straight tail of the reward, a larger "
                        "archive rescored on every draw and the final choice over it: a typical run nearer the "
                        "cell's best, at more wall time (docs/calibration.md)",
-    "confirmed": "the default: resampled-raced in which a new best counts only if 1000 pairs of its own confirm it, and a "
+    "confirmed": "resampled-raced in which a new best counts only if 1000 pairs of its own confirm it, and a "
                  "block of commands can be duplicated: its median run as near the cell's best as resampled-raced's, "
                  "at raced-dup's wall time and fewer trials (docs/calibration.md)",
-    "polished": "confirmed whose result is polished: the result and the three other final candidates best on 1000 "
+    "polished": "the default: confirmed whose result is polished: the result and the three other final candidates best on 1000 "
                 "pairs of their own are tuned by hill climbing over their constants (an operand ±1, a command "
                 "deleted or duplicated, a MOVE inserted, each step confirmed on fresh pairs), and the best of the "
                 "four is the result: its median run nearer the cell's best at 1.04-1.06 times confirmed's "
@@ -68,7 +69,7 @@ DERIVED_SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "confirmed": ("resampled-raced", {"confirmation_pairs": 1000, "block_duplicate_weight": 1.0}),
     "polished": ("confirmed", {"polish_pairs": 1000, "polish_steps": 20, "polish_candidates": 4}),
 }
-DEFAULT_SETTING = "confirmed"
+DEFAULT_SETTING = "polished"
 
 # ----------------------------------------------------------------------------- what a value may be
 
@@ -316,6 +317,11 @@ _WRITTEN: tuple[Parameter, ...] = (
                  "elite, the archive) best on the polishing pairs, and the best of them on 2000 further pairs is the "
                  "result: the best shape may be one whose constants the search never tuned (1: the result alone)",
                  at_least(1, 1000), neutral=1),
+    _added_later("polish_by_cell", (False, False, False, False, False, False, False),
+                 "with polish_candidates k > 1, whether the k − 1 others are the best of behaviour cells other "
+                 "than the result's, one a cell (the archive's cells, read on the polishing pairs), before the "
+                 "best of the rest: other shapes rather than near-clones of the result (false: the best on the "
+                 "polishing pairs, whatever their cell)", boolean, neutral=False),
     _added_later("archive_rescore", (False, False, False, False, False, False, True),
                  "with resampled training noise, whether every fresh draw rescores the archive's members on it, so "
                  "that a member a lucky draw (or a short race) flattered stops holding its cell against newcomers "
@@ -410,6 +416,7 @@ class GAParams:
     polish_pairs: int = _field("polish_pairs")
     polish_steps: int = _field("polish_steps")
     polish_candidates: int = _field("polish_candidates")
+    polish_by_cell: bool = _field("polish_by_cell")
     archive_rescore: bool = _field("archive_rescore")
 
     def __post_init__(self) -> None:

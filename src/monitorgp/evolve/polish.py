@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..language import Language, Op
+from .archive import behaviour_cells
 from .operators import delete_command, insert_command
 
 #: Fresh pairs on which a step's challenger must beat the incumbent.
@@ -127,15 +128,38 @@ def polish(scorer, commands: np.ndarray, pointers: np.ndarray,
     return commands, pointers, taken, score
 
 
+def _best_of_other_cells(scorer, commands: np.ndarray, pointers: np.ndarray, distinct: np.ndarray,
+                         count: int) -> np.ndarray:
+    """Up to ``count`` of the candidates ``distinct[1:]`` (``distinct[0]`` is the result): the
+    best on the polishing pairs of each behaviour cell the result and the others chosen do not
+    hold, best cell first, then the best of the rest.
+
+    The elite is mostly the result's near-clones, which polishing takes to the same top; a member
+    of another cell — another number of readings, another share moved by them — is another shape,
+    whose constants the search may never have tuned."""
+    result = scorer.model_evaluation(commands[distinct], pointers[distinct], scorer.polish_trials())
+    cells = behaviour_cells(result.measures)
+    order = 1 + np.argsort(-result.fitness[1:], kind="stable")  # positions in distinct, best first
+    taken_cells = {int(cells[0])}
+    first_pick, rest = [], []
+    for position in order.tolist():
+        if int(cells[position]) in taken_cells:
+            rest.append(position)
+        else:
+            taken_cells.add(int(cells[position]))
+            first_pick.append(position)
+    return distinct[np.array((first_pick + rest)[:count], dtype=np.int64)]
+
+
 def polish_result(scorer, commands: np.ndarray, pointers: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, float]:
     """(commands, pointers, changed, score): the run's result after polishing, from candidates
     (commands, pointers) whose first is the result so far (evolve.loop.final_candidates).
 
     With ``polish_candidates`` = 1 the result alone is polished. With k > 1 the candidates'
-    distinct behaviours are scored on the polishing pairs, the result and the k − 1 best others are
-    polished, and the best of them on POLISH_CHOICE_PAIRS further pairs is the result (the
-    result so far on a tie): the winning shape may be a member of the archive whose constants the
-    search never tuned. ``changed``: whether the result differs from the one before; ``score``:
+    distinct behaviours are scored on the polishing pairs, the result and the k − 1 best others
+    (with ``polish_by_cell``, the best of other behaviour cells first) are polished, and the best
+    of them on POLISH_CHOICE_PAIRS further pairs is the result (the result so far on a tie): the
+    winning shape may be a member of the archive whose constants the search never tuned. ``changed``: whether the result differs from the one before; ``score``:
     the chosen genome's score on the pairs it was last scored on (nan when unchanged).
     """
     p = scorer.params
@@ -148,7 +172,9 @@ def polish_result(scorer, commands: np.ndarray, pointers: np.ndarray) -> tuple[n
         first.setdefault(key, i)
     distinct = np.array(sorted(first.values()), dtype=np.int64)
     others = distinct[1:]
-    if len(others) > p.polish_candidates - 1:
+    if p.polish_by_cell and len(others) > 0:
+        others = _best_of_other_cells(scorer, commands, pointers, distinct, p.polish_candidates - 1)
+    elif len(others) > p.polish_candidates - 1:
         scored = scorer.model_fitness(commands[others], pointers[others], scorer.polish_trials())
         others = others[np.argsort(-scored, kind="stable")[: p.polish_candidates - 1]]
     chosen = np.concatenate([[0], others])

@@ -361,7 +361,11 @@ class Scorer:
 
     def model_fitness(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> np.ndarray:
         """The model's own fitness (docs/spec.md §5), as the retest judges: no shaping."""
-        return self._evaluate(commands, pointers, trials, self.sim).fitness
+        return self.model_evaluation(commands, pointers, trials).fitness
+
+    def model_evaluation(self, commands: np.ndarray, pointers: np.ndarray, trials: Trials) -> Evaluation:
+        """:meth:`model_fitness` with every measure of every trial."""
+        return self._evaluate(commands, pointers, trials, self.sim)
 
     def population(self, commands: np.ndarray, pointers: np.ndarray, generation: int) -> Scored:
         """Every genome of a population scored on generation ``generation``'s trials."""

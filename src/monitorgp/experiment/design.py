@@ -10,7 +10,7 @@ An experiment file is TOML::
     seeds = 10                           # runs per cell
     seed = 1993                          # experiment seed: every run seed derives from it
     test_pairs = 30                      # retest pairs per cell
-    ga_settings = "confirmed"            # the default; or any named setting ("raced-dup", "raced", "calibrated", "paper-literal", …): the base of the [ga] overrides
+    ga_settings = "polished"             # the default; or any named setting ("confirmed", "raced-dup", "raced", "paper-literal", …): the base of the [ga] overrides
     model = "default"                    # or "small-obstacle": the base of the [sim] overrides
 
     [ga]       # any GAParams field (docs/evolution.md); the rest keep the base settings' values
