@@ -97,6 +97,11 @@ def test_paper_preset_is_the_paper_grid_with_the_default_ga():
     assert confirmed.ga == CONFIRMED
     assert [(s.condition, s.seed) for _, _, s in confirmed.runs()] == [(s.condition, s.seed) for _, _, s in paper.runs()]
     assert load_preset("calibration").ga == CALIBRATED
+    # The quick preset does not polish, with every polishing field neutral: its definition is the
+    # one written before polishing existed, so a quick store of then resumes.
+    quick = load_preset("quick")
+    assert (quick.ga.polish_pairs, quick.ga.polish_steps, quick.ga.polish_candidates) == (0, 0, 1)
+    assert not [key for key in quick.definition()["ga"] if key.startswith("polish")]
 
 
 def test_the_resampled_settings_are_reachable_by_name_and_overridable():
