@@ -62,7 +62,7 @@ SETTING_MEANINGS = {
                 "pairs of their own are tuned by hill climbing over their constants (an operand ±1, a command "
                 "deleted or duplicated, a MOVE inserted, each step confirmed on fresh pairs), and the best of the "
                 "four is the result: its median run nearer the cell's best at 1.04-1.06 times confirmed's "
-                "trials and 0.97 times raced-dup's wall time (docs/calibration.md, \"Polishing the result\")",
+                "trials and 0.88-0.97 times raced-dup's wall time (docs/calibration.md, \"Polishing the result\")",
 }
 #: Named settings written as another's column with a few values changed: (that setting, the changes).
 DERIVED_SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
