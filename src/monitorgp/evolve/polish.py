@@ -159,8 +159,9 @@ def polish_result(scorer, commands: np.ndarray, pointers: np.ndarray) -> tuple[n
     distinct behaviours are scored on the polishing pairs, the result and the k − 1 best others
     (with ``polish_by_cell``, the best of other behaviour cells first) are polished, and the best
     of them on POLISH_CHOICE_PAIRS further pairs is the result (the result so far on a tie): the
-    winning shape may be a member of the archive whose constants the search never tuned. ``changed``: whether the result differs from the one before; ``score``:
-    the chosen genome's score on the pairs it was last scored on (nan when unchanged).
+    winning shape may be a member of the archive whose constants the search never tuned.
+    ``changed``: whether the result differs from the one before; ``score``: the chosen genome's
+    score on the pairs it was last scored on (nan when unchanged).
     """
     p = scorer.params
     per_candidate = p.polish_steps * POLISH_TRIES
